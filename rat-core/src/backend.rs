@@ -1,0 +1,232 @@
+//! The thin physics-backend trait every engine implements.
+//!
+//! A backend compiles a [`Scene`](crate::spec::Scene) (through [`RobotModel`](crate::model::RobotModel))
+//! into its engine, then only steps, applies joint targets and reads sensors. Gait, kinematics,
+//! time clusters and reward stay in this crate, like dm_control's split of `Physics` and `Task`.
+//!
+//! The trait is mockable with `mockall` (see the env's tests).
+
+use crate::error::{BackendError, DivergenceReason};
+use crate::leg::NUM_JOINTS;
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// What the simulated sensors read at one instant.
+///
+/// Velocities are those of the IMU site; the orientation rotates body vectors into the world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorFrame {
+    /// Simulated time since reset (s).
+    pub sim_time_s: f64,
+    /// IMU linear velocity in the body frame (m/s).
+    pub imu_velocity_body: Vector3<f64>,
+    /// IMU angular velocity (gyro) in the body frame (rad/s).
+    pub imu_gyro_body: Vector3<f64>,
+    /// Body orientation, body to world.
+    pub orientation: UnitQuaternion<f64>,
+    /// IMU position in the world (m). For metrics only: the robot has no such sensor.
+    pub imu_position_world: Vector3<f64>,
+    /// Joint angles in the crate-wide joint order (rad).
+    pub joint_positions: [f64; NUM_JOINTS],
+    /// Joint velocities (rad/s).
+    pub joint_velocities: [f64; NUM_JOINTS],
+    /// Servo torques applied in the last step (N m), for power and cost of transport.
+    pub joint_torques: [f64; NUM_JOINTS],
+    /// Foot contacts LF, RF, LH, RH, where the engine reports them.
+    pub foot_contacts: Option<[bool; 4]>,
+}
+
+impl Default for SensorFrame {
+    fn default() -> Self {
+        SensorFrame {
+            sim_time_s: 0.0,
+            imu_velocity_body: Vector3::zeros(),
+            imu_gyro_body: Vector3::zeros(),
+            orientation: UnitQuaternion::identity(),
+            imu_position_world: Vector3::zeros(),
+            joint_positions: [0.0; NUM_JOINTS],
+            joint_velocities: [0.0; NUM_JOINTS],
+            joint_torques: [0.0; NUM_JOINTS],
+            foot_contacts: None,
+        }
+    }
+}
+
+impl SensorFrame {
+    /// IMU linear velocity in the world frame (m/s).
+    pub fn imu_velocity_world(&self) -> Vector3<f64> {
+        self.orientation * self.imu_velocity_body
+    }
+
+    /// The first non-finite quantity, if any, as a divergence reason.
+    pub fn non_finite(&self) -> Option<DivergenceReason> {
+        let bad = |name: &str| Some(DivergenceReason::NonFinite { quantity: name.to_string() });
+        if !self.imu_velocity_body.iter().all(|v| v.is_finite()) {
+            return bad("imu_velocity");
+        }
+        if !self.imu_gyro_body.iter().all(|v| v.is_finite()) {
+            return bad("imu_gyro");
+        }
+        if !self.orientation.coords.iter().all(|v| v.is_finite()) {
+            return bad("orientation");
+        }
+        if !self.imu_position_world.iter().all(|v| v.is_finite()) {
+            return bad("imu_position");
+        }
+        if !self.joint_positions.iter().all(|v| v.is_finite()) {
+            return bad("joint_positions");
+        }
+        if !self.joint_velocities.iter().all(|v| v.is_finite()) {
+            return bad("joint_velocities");
+        }
+        if !self.joint_torques.iter().all(|v| v.is_finite()) {
+            return bad("joint_torques");
+        }
+        None
+    }
+}
+
+/// The state a backend resets to: the trunk pose and the joint angles, at rest.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InitialState {
+    /// Trunk frame origin (the IMU) in the world (m).
+    pub body_position_m: Vector3<f64>,
+    /// Trunk orientation, body to world.
+    pub body_orientation: UnitQuaternion<f64>,
+    /// Joint angles in the crate-wide order (rad).
+    pub joint_angles: [f64; NUM_JOINTS],
+    /// Joint targets the servos hold from the first step (rad).
+    pub joint_targets: [f64; NUM_JOINTS],
+}
+
+/// A physics engine running one robot on one terrain.
+///
+/// Implementations keep the state of one simulation; the env drives them as
+/// `reset`, then repeatedly `set_joint_targets`, `step`, `sensors`.
+pub trait PhysicsBackend: Send {
+    /// An engine state that [`restore`](Self::restore) returns to exactly.
+    type Snapshot: Clone + Send + 'static;
+
+    /// Engine name (`"mujoco"`, `"rapier"`, `"pybullet"`, ...).
+    fn name(&self) -> &'static str;
+
+    /// Physics timestep (s).
+    fn timestep(&self) -> f64;
+
+    /// Puts the robot in `initial`, at rest, time zero.
+    ///
+    /// # Errors
+    /// [`BackendError`] if the engine rejects the state.
+    fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError>;
+
+    /// Sets the servo targets for the following steps (rad, crate-wide joint order).
+    fn set_joint_targets(&mut self, targets: &[f64; NUM_JOINTS]);
+
+    /// Advances one timestep.
+    ///
+    /// # Errors
+    /// [`BackendError::Diverged`] when the state blows up (the episode must end), other variants for
+    /// engine failures.
+    fn step(&mut self) -> Result<(), BackendError>;
+
+    /// One engine step with nothing around it, for measuring the env's overhead. Defaults to
+    /// [`step`](Self::step).
+    ///
+    /// # Errors
+    /// As [`step`](Self::step).
+    fn raw_step(&mut self) -> Result<(), BackendError> {
+        self.step()
+    }
+
+    /// Reads the sensors after the last step.
+    ///
+    /// # Errors
+    /// [`BackendError`] when the engine cannot be read (e.g. a worker process died).
+    fn sensors(&mut self) -> Result<SensorFrame, BackendError>;
+
+    /// Captures the full simulation state.
+    ///
+    /// # Errors
+    /// [`BackendError::Snapshot`] if the engine cannot serialise its state.
+    fn snapshot(&mut self) -> Result<Self::Snapshot, BackendError>;
+
+    /// Returns to a captured state; stepping afterwards repeats the original continuation.
+    ///
+    /// # Errors
+    /// [`BackendError::Snapshot`] if the snapshot does not fit this simulation.
+    fn restore(&mut self, snapshot: &Self::Snapshot) -> Result<(), BackendError>;
+}
+
+impl<B: PhysicsBackend + ?Sized> PhysicsBackend for Box<B> {
+    type Snapshot = B::Snapshot;
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+    fn timestep(&self) -> f64 {
+        (**self).timestep()
+    }
+    fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
+        (**self).reset(initial)
+    }
+    fn set_joint_targets(&mut self, targets: &[f64; NUM_JOINTS]) {
+        (**self).set_joint_targets(targets)
+    }
+    fn step(&mut self) -> Result<(), BackendError> {
+        (**self).step()
+    }
+    fn raw_step(&mut self) -> Result<(), BackendError> {
+        (**self).raw_step()
+    }
+    fn sensors(&mut self) -> Result<SensorFrame, BackendError> {
+        (**self).sensors()
+    }
+    fn snapshot(&mut self) -> Result<Self::Snapshot, BackendError> {
+        (**self).snapshot()
+    }
+    fn restore(&mut self, snapshot: &Self::Snapshot) -> Result<(), BackendError> {
+        (**self).restore(snapshot)
+    }
+}
+
+#[cfg(test)]
+mockall::mock! {
+    /// A mock backend for the env's unit tests.
+    pub Backend {}
+    impl PhysicsBackend for Backend {
+        type Snapshot = u64;
+        fn name(&self) -> &'static str;
+        fn timestep(&self) -> f64;
+        fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError>;
+        fn set_joint_targets(&mut self, targets: &[f64; NUM_JOINTS]);
+        fn step(&mut self) -> Result<(), BackendError>;
+        fn raw_step(&mut self) -> Result<(), BackendError>;
+        fn sensors(&mut self) -> Result<SensorFrame, BackendError>;
+        fn snapshot(&mut self) -> Result<u64, BackendError>;
+        fn restore(&mut self, snapshot: &u64) -> Result<(), BackendError>;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn non_finite_names_the_quantity() {
+        let mut f = SensorFrame::default();
+        assert_eq!(f.non_finite(), None);
+        f.joint_velocities[3] = f64::NAN;
+        assert_eq!(
+            f.non_finite(),
+            Some(DivergenceReason::NonFinite { quantity: "joint_velocities".into() })
+        );
+    }
+
+    #[test]
+    fn world_velocity_rotates_body_velocity() {
+        let f = SensorFrame {
+            imu_velocity_body: Vector3::new(1.0, 0.0, 0.0),
+            orientation: UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            ..SensorFrame::default()
+        };
+        assert!((f.imu_velocity_world() - Vector3::new(0.0, 1.0, 0.0)).norm() < 1e-12);
+    }
+}

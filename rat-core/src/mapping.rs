@@ -1,0 +1,424 @@
+//! The hierarchical mapping of eq. 2-7: gait phase, predefined foot curve, polar radius scaled by
+//! the action, inverse kinematics, motor clipping and the transmission to joint targets.
+//!
+//! # Foot curve orientation
+//! Eq. 7 writes `y = C_y + rho cos(theta)`, `z = C_z + rho sin(theta)` with the paper's `y` pointing
+//! *backwards* (the authors' robot walks along `-y`). In REP 103 leg coordinates (`x` forward) this
+//! is `x = C_x - rho cos(theta)`: the swing half `theta in [0, pi)` lifts the foot and carries it
+//! forward, the stance half `[pi, 2 pi)` pushes it backwards below the centre, which drives the
+//! body forward.
+//!
+//! ```
+//! use rat_core::mapping::ActionMapper;
+//! use rat_core::spec::{EnvSpec, RobotSpec};
+//!
+//! let mapper = ActionMapper::new(&RobotSpec::shipped(), &EnvSpec::shipped()).unwrap();
+//! // a = 1 on every leg reproduces the predefined curve; joint targets in rad.
+//! let out = mapper.map(0, [1.0; 4]).unwrap();
+//! assert_eq!(out.clipped, 0);
+//! assert!(out.targets.iter().all(|q| q.is_finite()));
+//! ```
+
+use crate::cluster::TimeCluster;
+use crate::error::{KinematicsError, SpecError};
+use crate::kinematics::{clip_motors, LegGeometry, MotorSignals, PlanePoint};
+use crate::leg::{Leg, NUM_JOINTS};
+use crate::spec::{CurveSpec, EnvSpec, RobotSpec};
+use std::f64::consts::PI;
+
+/// One predefined closed foot curve (the boundary `B(theta)` of eq. 2) with its tilt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionCurve {
+    centre: PlanePoint,
+    half_length: f64,
+    swing_height: f64,
+    stance_depth: f64,
+    cos_tilt: f64,
+    sin_tilt: f64,
+}
+
+impl MotionCurve {
+    /// The curve of a spec.
+    pub fn new(spec: &CurveSpec) -> Self {
+        let (s, c) = spec.tilt_deg.to_radians().sin_cos();
+        MotionCurve {
+            centre: PlanePoint::new(spec.centre_m[0], spec.centre_m[1]),
+            half_length: spec.half_length_m,
+            swing_height: spec.swing_height_m,
+            stance_depth: spec.stance_depth_m,
+            cos_tilt: c,
+            sin_tilt: s,
+        }
+    }
+
+    /// Motion centre `C` relative to the hip (m).
+    pub fn centre(&self) -> PlanePoint {
+        self.centre
+    }
+
+    /// `B(theta)`: polar radius of the untilted curve at phase `theta` (m): the half-ellipse with
+    /// semi-axes `(half_length, swing_height)` for `sin(theta) >= 0`, `(half_length, stance_depth)`
+    /// otherwise.
+    pub fn boundary_radius(&self, theta: f64) -> f64 {
+        let (s, c) = theta.sin_cos();
+        let b = if s >= 0.0 { self.swing_height } else { self.stance_depth };
+        let a = self.half_length;
+        a * b / ((b * c).powi(2) + (a * s).powi(2)).sqrt()
+    }
+
+    /// Unit direction of phase `theta` from the centre after the tilt, in leg coordinates.
+    pub fn direction(&self, theta: f64) -> PlanePoint {
+        let (s, c) = theta.sin_cos();
+        let (x, z) = (-c, s);
+        PlanePoint::new(x * self.cos_tilt + z * self.sin_tilt, -x * self.sin_tilt + z * self.cos_tilt)
+    }
+
+    /// Eq. 4 and 7: the foot target for phase `theta` and radius ratio `a` (m).
+    pub fn point(&self, theta: f64, a: f64) -> PlanePoint {
+        let rho = a * self.boundary_radius(theta);
+        let d = self.direction(theta);
+        PlanePoint::new(self.centre.x + rho * d.x, self.centre.z + rho * d.z)
+    }
+}
+
+/// Gait phase of eq. 5 at physics step `k` of the gait for a leg with offset `phi` (cycles).
+pub fn phase(k: u64, steps_per_cycle: u32, phi: f64) -> f64 {
+    let n = u64::from(steps_per_cycle);
+    let frac = (k % n) as f64 / n as f64 + phi;
+    2.0 * PI * (frac - frac.floor())
+}
+
+/// Precomputed per-step entries of one leg's curve: unit direction and scaled boundary radius.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct CurveSample {
+    dir_x: f64,
+    dir_z: f64,
+    radius: f64,
+}
+
+#[derive(Debug, Clone)]
+struct LegMapper {
+    geometry: LegGeometry,
+    curve: MotionCurve,
+    /// One entry per physics step of the cycle, phase offset included.
+    table: Vec<CurveSample>,
+}
+
+/// Output of [`ActionMapper::map`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mapped {
+    /// Joint targets in the crate-wide joint order (rad).
+    pub targets: [f64; NUM_JOINTS],
+    /// Motor signals after clipping to the command range (rad), per leg.
+    pub motors: [MotorSignals; 4],
+    /// Foot targets in each leg's plane (m).
+    pub feet: [PlanePoint; 4],
+    /// How many of the 8 motor signals were clipped (eq. 1).
+    pub clipped: u32,
+}
+
+/// Maps a 4-D action and the gait step to the 8 joint targets of the rigid twin.
+///
+/// Allocation-free per call: the phase, curve direction and boundary radius of every physics step
+/// of the cycle are tabulated at construction, so a call costs four closed-form IK solutions.
+#[derive(Debug, Clone)]
+pub struct ActionMapper {
+    legs: [LegMapper; 4],
+    cluster: TimeCluster,
+    command_range: (f64, f64),
+    radius_scale: f64,
+}
+
+impl ActionMapper {
+    /// Builds the mapper and checks that the curves can be reached for every `a` in `[0, 1]`.
+    ///
+    /// # Errors
+    /// [`SpecError::Invalid`] when a spec is invalid, the timing gives no whole cluster, or a curve
+    /// point at `a = 1` is out of the leg's reach.
+    pub fn new(robot: &RobotSpec, env: &EnvSpec) -> Result<ActionMapper, SpecError> {
+        let cluster = env
+            .gait
+            .time_cluster(robot.simulation.timestep_s)
+            .map_err(|e| SpecError::invalid("env", "gait.timing", format!("{:?}", env.gait.timing), e.to_string()))?;
+        let n = cluster.steps_per_cycle();
+        let scale = env.curves.radius_scale;
+        let mut legs = Vec::with_capacity(4);
+        for leg in Leg::ALL {
+            let geometry = robot.geometry(leg)?;
+            let curve = MotionCurve::new(env.curves.of(leg.kind()));
+            let phi = env.gait.phase_offsets[leg.index()];
+            let table: Vec<CurveSample> = (0..n)
+                .map(|k| {
+                    let th = phase(u64::from(k), n, phi);
+                    let d = curve.direction(th);
+                    CurveSample { dir_x: d.x, dir_z: d.z, radius: scale * curve.boundary_radius(th) }
+                })
+                .collect();
+            for (k, s) in table.iter().enumerate() {
+                let c = curve.centre();
+                for a in [0.0, 1.0] {
+                    let p = PlanePoint::new(c.x + a * s.radius * s.dir_x, c.z + a * s.radius * s.dir_z);
+                    if let Err(e) = geometry.inverse(p) {
+                        return Err(SpecError::invalid(
+                            "env",
+                            format!("curves.{}", leg.kind()),
+                            format!("step {k} of the cycle, a = {a}"),
+                            e.to_string(),
+                        ));
+                    }
+                }
+            }
+            legs.push(LegMapper { geometry, curve, table });
+        }
+        let legs: [LegMapper; 4] = legs.try_into().expect("four legs");
+        let [lo, hi] = robot.servo.command_range_rad;
+        Ok(ActionMapper { legs, cluster, command_range: (lo, hi), radius_scale: scale })
+    }
+
+    /// The time-cluster layout.
+    pub fn cluster(&self) -> TimeCluster {
+        self.cluster
+    }
+
+    /// Leg geometry of `leg`.
+    pub fn geometry(&self, leg: Leg) -> &LegGeometry {
+        &self.legs[leg.index()].geometry
+    }
+
+    /// Foot curve of `leg`.
+    pub fn curve(&self, leg: Leg) -> &MotionCurve {
+        &self.legs[leg.index()].curve
+    }
+
+    /// Motor command range `(low, high)` (rad).
+    pub fn command_range(&self) -> (f64, f64) {
+        self.command_range
+    }
+
+    /// The radius scale applied on top of `a_t B(theta)`.
+    pub fn radius_scale(&self) -> f64 {
+        self.radius_scale
+    }
+
+    /// Foot target of `leg` at gait step `k` (physics steps since the gait started) for ratio `a` (m).
+    #[inline]
+    pub fn foot_target(&self, leg: Leg, k: u64, a: f64) -> PlanePoint {
+        let l = &self.legs[leg.index()];
+        let s = l.table[(k % l.table.len() as u64) as usize];
+        let c = l.curve.centre();
+        let r = a * s.radius;
+        PlanePoint::new(c.x + r * s.dir_x, c.z + r * s.dir_z)
+    }
+
+    /// Joint targets for gait step `k` and action `a` (one ratio per leg, in `[0, 1]`).
+    ///
+    /// # Errors
+    /// [`KinematicsError`] if a foot target is unreachable; for ratios in `[0, 1]` this cannot
+    /// happen (checked at construction), so an error means the caller passed a ratio outside it.
+    #[inline]
+    pub fn map(&self, k: u64, a: [f64; 4]) -> Result<Mapped, KinematicsError> {
+        let mut out = Mapped {
+            targets: [0.0; NUM_JOINTS],
+            motors: [MotorSignals::default(); 4],
+            feet: [PlanePoint::default(); 4],
+            clipped: 0,
+        };
+        for leg in Leg::ALL {
+            let i = leg.index();
+            let p = self.foot_target(leg, k, a[i]);
+            out.feet[i] = p;
+            self.solve_into(leg, p, &mut out)?;
+        }
+        Ok(out)
+    }
+
+    /// Joint targets that put every foot at its motion centre (the standing pose).
+    ///
+    /// # Errors
+    /// [`KinematicsError`] if a centre is unreachable (prevented by [`new`](Self::new)).
+    pub fn stand(&self) -> Result<Mapped, KinematicsError> {
+        let mut out = Mapped {
+            targets: [0.0; NUM_JOINTS],
+            motors: [MotorSignals::default(); 4],
+            feet: [PlanePoint::default(); 4],
+            clipped: 0,
+        };
+        for leg in Leg::ALL {
+            let p = self.legs[leg.index()].curve.centre();
+            out.feet[leg.index()] = p;
+            self.solve_into(leg, p, &mut out)?;
+        }
+        Ok(out)
+    }
+
+    #[inline]
+    fn solve_into(&self, leg: Leg, p: PlanePoint, out: &mut Mapped) -> Result<(), KinematicsError> {
+        let i = leg.index();
+        let g = &self.legs[i].geometry;
+        let sol = g.inverse(p)?;
+        let (m, n) = clip_motors(sol.motors, self.command_range.0, self.command_range.1);
+        let joints = if n == 0 { sol.joints } else { g.motors_to_joints(m).joints };
+        out.targets[2 * i] = joints.hip;
+        out.targets[2 * i + 1] = joints.knee;
+        out.motors[i] = m;
+        out.clipped += n;
+        Ok(())
+    }
+
+    /// Joint targets from 8 raw motor signals (the joint action space): clip (eq. 1), then the
+    /// transmission. Returns the targets and the number of clipped signals.
+    #[inline]
+    pub fn motors_to_targets(&self, motors: &[f64; NUM_JOINTS]) -> ([f64; NUM_JOINTS], u32) {
+        let mut targets = [0.0; NUM_JOINTS];
+        let mut clipped = 0;
+        for leg in Leg::ALL {
+            let i = leg.index();
+            let (m, n) = clip_motors(
+                MotorSignals { q1: motors[2 * i], q2: motors[2 * i + 1] },
+                self.command_range.0,
+                self.command_range.1,
+            );
+            clipped += n;
+            let j = self.legs[i].geometry.motors_to_joints(m).joints;
+            targets[2 * i] = j.hip;
+            targets[2 * i + 1] = j.knee;
+        }
+        (targets, clipped)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::leg::LegKind;
+    use crate::spec::CurvesSpec;
+
+    fn mapper() -> ActionMapper {
+        ActionMapper::new(&RobotSpec::shipped(), &EnvSpec::shipped()).unwrap()
+    }
+
+    #[test]
+    fn a_one_reproduces_the_predefined_curve() {
+        let m = mapper();
+        let n = m.cluster().steps_per_cycle() as u64;
+        for leg in Leg::ALL {
+            for k in 0..n {
+                let p = m.foot_target(leg, k, 1.0);
+                let c = m.curve(leg).centre();
+                // Undo the tilt and check the point lies on the half-ellipse.
+                let spec = EnvSpec::shipped();
+                let cs = spec.curves.of(leg.kind());
+                let (s, co) = cs.tilt_deg.to_radians().sin_cos();
+                let (dx, dz) = (p.x - c.x, p.z - c.z);
+                let (x, z) = (dx * co - dz * s, dx * s + dz * co);
+                let b = if z >= 0.0 { cs.swing_height_m } else { cs.stance_depth_m };
+                let e = (x / cs.half_length_m).powi(2) + (z / b).powi(2);
+                assert!((e - 1.0).abs() < 1e-9, "{leg} k={k}: {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn whole_curve_lies_inside_the_motor_range() {
+        let m = mapper();
+        let (lo, hi) = m.command_range();
+        let n = m.cluster().steps_per_cycle() as u64;
+        for leg in Leg::ALL {
+            for k in 0..n {
+                for a in [0.0, 0.25, 0.5, 0.75, 1.0] {
+                    let p = m.foot_target(leg, k, a);
+                    let s = m.geometry(leg).inverse(p).unwrap();
+                    for q in [s.motors.q1, s.motors.q2] {
+                        assert!(q > lo && q < hi, "{leg} k={k} a={a}: {q}");
+                    }
+                }
+            }
+            // Also a fine sweep of the continuous curve, not just the tabulated steps.
+            for i in 0..10_000 {
+                let th = 2.0 * PI * i as f64 / 10_000.0;
+                let p = m.curve(leg).point(th, 1.0);
+                let s = m.geometry(leg).inverse(p).unwrap();
+                assert!(s.motors.q1.abs() < hi && s.motors.q2.abs() < hi, "{leg} theta={th}");
+            }
+        }
+        assert_eq!(m.map(17, [1.0; 4]).unwrap().clipped, 0);
+    }
+
+    #[test]
+    fn stance_pushes_the_body_forward() {
+        // In stance the foot is on the lower half and moves backwards relative to the hip, so a
+        // foot fixed to the ground carries the hip (and body) forwards.
+        let m = mapper();
+        for leg in Leg::ALL {
+            let c = m.curve(leg);
+            let mut prev = c.point(PI, 1.0);
+            for i in 1..=100 {
+                let th = PI + PI * i as f64 / 100.0;
+                let p = c.point(th, 1.0);
+                assert!(p.x < prev.x, "{leg}: foot must move backwards in stance");
+                prev = p;
+            }
+            // Swing lifts the foot above the stance line and moves it forward.
+            let top = c.point(PI / 2.0, 1.0);
+            let bottom = c.point(1.5 * PI, 1.0);
+            assert!(top.z > c.centre().z && bottom.z < c.centre().z);
+            assert!(c.point(0.9 * PI, 1.0).x > c.point(0.1 * PI, 1.0).x);
+        }
+    }
+
+    #[test]
+    fn trot_pairs_diagonal_legs() {
+        let m = mapper();
+        for k in [0u64, 50, 200] {
+            let lf = m.foot_target(Leg::LF, k, 1.0);
+            let rh = m.foot_target(Leg::RH, k, 1.0);
+            let rf = m.foot_target(Leg::RF, k, 1.0);
+            // Same phase, different curves: compare directions from the centre (tilt aside) via x sign.
+            let dlf = lf.x - m.curve(Leg::LF).centre().x;
+            let drh = rh.x - m.curve(Leg::RH).centre().x;
+            let drf = rf.x - m.curve(Leg::RF).centre().x;
+            assert!(dlf * drh >= -1e-4, "LF and RH move together");
+            assert!(dlf * drf <= 1e-4, "LF and RF are half a cycle apart");
+        }
+    }
+
+    #[test]
+    fn paper_text_curve_is_clipped_not_rejected() {
+        let mut env = EnvSpec::shipped();
+        env.curves = CurvesSpec::paper_text();
+        let m = ActionMapper::new(&RobotSpec::shipped(), &env).unwrap();
+        let n = m.cluster().steps_per_cycle() as u64;
+        let clipped: u32 = (0..n).map(|k| m.map(k, [1.0; 4]).unwrap().clipped).sum();
+        assert!(clipped > 0, "the 9 cm / 1.5 cm curve exceeds the hind motor range somewhere");
+    }
+
+    #[test]
+    fn stand_pose_puts_feet_at_centres() {
+        let m = mapper();
+        let s = m.stand().unwrap();
+        for leg in Leg::ALL {
+            let g = m.geometry(leg);
+            let j = crate::kinematics::JointAngles { hip: s.targets[2 * leg.index()], knee: s.targets[2 * leg.index() + 1] };
+            let p = g.foot_from_joints(j);
+            let c = m.curve(leg).centre();
+            assert!((p.x - c.x).abs() < 1e-12 && (p.z - c.z).abs() < 1e-12);
+            let expected_z = if leg.kind() == LegKind::Front { -0.045 } else { -0.05 };
+            assert_eq!(c.z, expected_z);
+        }
+    }
+
+    #[test]
+    fn motor_signals_are_clipped_to_the_command_range() {
+        let m = mapper();
+        let (t, n) = m.motors_to_targets(&[3.0, 0.0, 0.0, 0.0, 0.0, 0.0, -3.0, 0.0]);
+        assert_eq!(n, 2);
+        assert!((t[0] + 1.57).abs() < 1e-12, "front hip = -q1 clipped: {}", t[0]);
+        assert!((t[6] + 1.57).abs() < 1e-12, "hind hip = q1 (negated signals) clipped: {}", t[6]);
+    }
+
+    #[test]
+    fn phase_wraps() {
+        assert!((phase(188, 376, 0.5) - 0.0).abs() < 1e-12);
+        assert!((phase(94, 376, 0.0) - PI / 2.0).abs() < 1e-12);
+    }
+}
