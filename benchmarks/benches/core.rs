@@ -1,0 +1,90 @@
+//! Criterion benches of the engine-free hot path: mapping + IK for 4 legs, the cluster filter, and
+//! the env step overhead on a backend that does no physics.
+use criterion::{criterion_group, criterion_main, Criterion};
+use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
+use rat_core::cluster::{ClusterFilter, IncrementalMean};
+use rat_core::env::Env;
+use rat_core::error::BackendError;
+use rat_core::leg::NUM_JOINTS;
+use rat_core::mapping::ActionMapper;
+use rat_core::nalgebra::Vector3;
+use rat_core::spec::{EnvSpec, RobotSpec, Scene};
+use std::hint::black_box;
+
+/// A backend that integrates nothing: it returns a fixed standing frame, so the env's own cost is
+/// what is timed.
+struct Null {
+    t: f64,
+    frame: SensorFrame,
+}
+
+impl PhysicsBackend for Null {
+    type Snapshot = f64;
+    fn name(&self) -> &'static str {
+        "null"
+    }
+    fn timestep(&self) -> f64 {
+        0.002
+    }
+    fn reset(&mut self, _: &InitialState) -> Result<(), BackendError> {
+        self.t = 0.0;
+        Ok(())
+    }
+    fn set_joint_targets(&mut self, t: &[f64; NUM_JOINTS]) {
+        self.frame.joint_positions = *t;
+    }
+    fn step(&mut self) -> Result<(), BackendError> {
+        self.t += 0.002;
+        Ok(())
+    }
+    fn sensors(&mut self) -> Result<SensorFrame, BackendError> {
+        self.frame.sim_time_s = self.t;
+        Ok(self.frame)
+    }
+    fn snapshot(&mut self) -> Result<f64, BackendError> {
+        Ok(self.t)
+    }
+    fn restore(&mut self, s: &f64) -> Result<(), BackendError> {
+        self.t = *s;
+        Ok(())
+    }
+}
+
+fn mapping(c: &mut Criterion) {
+    let mapper = ActionMapper::new(&RobotSpec::shipped(), &EnvSpec::shipped()).unwrap();
+    let mut k = 0u64;
+    c.bench_function("mapping_ik_4_legs", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            black_box(mapper.map(black_box(k), black_box([0.9, 1.0, 0.8, 0.95])).unwrap())
+        })
+    });
+}
+
+fn filter(c: &mut Criterion) {
+    let mut f = IncrementalMean::default();
+    let samples: Vec<Vector3<f64>> = (0..47).map(|i| Vector3::new(i as f64, 0.5, -0.1 * i as f64)).collect();
+    c.bench_function("filter_47_samples", |b| {
+        b.iter(|| {
+            f.reset();
+            for s in &samples {
+                f.push(black_box(*s));
+            }
+            black_box(f.value())
+        })
+    });
+}
+
+fn env_step(c: &mut Criterion) {
+    let mut frame = SensorFrame::default();
+    frame.imu_position_world = Vector3::new(0.0, 0.0, 0.064);
+    frame.imu_velocity_body = Vector3::new(0.15, 0.0, 0.0);
+    let mut spec = EnvSpec::shipped();
+    spec.episode.max_rl_steps = u32::MAX;
+    let mut env = Env::new(Null { t: 0.0, frame }, &Scene::shipped("flat").unwrap(), &spec).unwrap();
+    env.reset(0).unwrap();
+    c.bench_function("env_step_null_backend_47_physics_steps", |b| b.iter(|| black_box(env.step(black_box(&[1.0; 4])).unwrap().reward)));
+}
+
+criterion_group!(benches, mapping, filter, env_step);
+criterion_main!(benches);

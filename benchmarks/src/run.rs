@@ -1,0 +1,144 @@
+//! Rollouts and step benchmarks, generic over the backend.
+
+use crate::error::BenchError;
+use rat_core::backend::PhysicsBackend;
+use rat_core::env::Env;
+use rat_core::policy::Policy;
+use rat_core::rollout::{rollout, RolloutSummary};
+use rat_core::spec::{EnvSpec, Scene};
+use serde::Serialize;
+use std::time::Instant;
+
+/// The JSON object `rat-bench rollout --json` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct RolloutReport {
+    /// Backend name.
+    pub backend: String,
+    /// Terrain name.
+    pub terrain: String,
+    /// Policy name or path.
+    pub policy: String,
+    /// Wall-clock time of the rollout, settling included (s).
+    pub wall_seconds: f64,
+    /// Physics steps per wall-clock second.
+    pub physics_steps_per_second: f64,
+    /// The episode's figures.
+    #[serde(flatten)]
+    pub summary: RolloutSummary,
+}
+
+/// Runs one episode of `policy` on `backend` and reports it.
+///
+/// # Errors
+/// [`BenchError`] from the env, policy or backend.
+pub fn rollout_report<B: PhysicsBackend, P: Policy + ?Sized>(
+    backend: B,
+    scene: &Scene,
+    env_spec: &EnvSpec,
+    policy: &mut P,
+    policy_label: &str,
+    seed: u64,
+    rl_steps: u64,
+) -> Result<RolloutReport, BenchError> {
+    let name = backend.name().to_string();
+    let mut spec = env_spec.clone();
+    spec.episode.max_rl_steps = u32::try_from(rl_steps).map_err(|_| BenchError::Argument {
+        arg: "--rl-steps",
+        message: format!("{rl_steps} does not fit in 32 bits"),
+    })?;
+    let mut env = Env::new(backend, scene, &spec)?;
+    let t0 = Instant::now();
+    let summary = rollout(&mut env, policy, seed, None)?;
+    let wall = t0.elapsed().as_secs_f64();
+    Ok(RolloutReport {
+        backend: name,
+        terrain: scene.terrain.name.clone(),
+        policy: policy_label.to_string(),
+        wall_seconds: wall,
+        physics_steps_per_second: summary.physics_steps as f64 / wall.max(1e-12),
+        summary,
+    })
+}
+
+/// The JSON object `rat-bench bench-step --json` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct StepBenchReport {
+    /// Backend name.
+    pub backend: String,
+    /// Terrain name.
+    pub terrain: String,
+    /// Physics steps timed in each phase.
+    pub physics_steps: u64,
+    /// Bare engine steps per second ([`PhysicsBackend::raw_step`], fixed targets, no sensing).
+    pub raw_steps_per_second: f64,
+    /// Physics steps per second through the env (mapping, IK, sensing, filter, reward included).
+    pub env_steps_per_second: f64,
+    /// `raw_steps_per_second / env_steps_per_second`: 1.0 means the env costs nothing.
+    pub overhead_ratio: f64,
+    /// `(overhead_ratio - 1) * 100`: the env's cost over raw stepping (%).
+    pub overhead_percent: f64,
+}
+
+/// Times bare engine steps and env steps of the open-loop trot on the same backend, alternating
+/// blocks so that both see the same machine conditions, and reports the ratio.
+///
+/// # Errors
+/// [`BenchError`] from the env or backend.
+pub fn bench_step<B: PhysicsBackend>(
+    backend: B,
+    scene: &Scene,
+    env_spec: &EnvSpec,
+    physics_steps: u64,
+) -> Result<StepBenchReport, BenchError> {
+    let name = backend.name().to_string();
+    let mut spec = env_spec.clone();
+    spec.episode.max_rl_steps = u32::MAX;
+    let mut env = Env::new(backend, scene, &spec)?;
+    let n_step = u64::from(env.physics_steps_per_step());
+    let clusters = (physics_steps / n_step).max(1);
+    let rounds = 8u64;
+    let per_round = clusters.div_ceil(rounds);
+    env.reset(0)?;
+    let stand = env.initial_state(0);
+    let snapshot = env.backend_mut().snapshot()?;
+    // Warm up both paths.
+    for _ in 0..per_round.min(20) {
+        env.step(&[1.0; 4])?;
+    }
+    let (mut raw_s, mut env_s, mut raw_n, mut env_n) = (0.0, 0.0, 0u64, 0u64);
+    for _ in 0..rounds {
+        // Env: clusters of the trot.
+        env.backend_mut().restore(&snapshot)?;
+        env.reset(0)?;
+        let t = Instant::now();
+        for _ in 0..per_round {
+            let out = env.step(&[1.0; 4])?;
+            if out.terminated {
+                env.reset(0)?;
+            }
+        }
+        env_s += t.elapsed().as_secs_f64();
+        env_n += per_round * n_step;
+        // Raw: the same number of bare steps holding the standing targets.
+        let b = env.backend_mut();
+        b.reset(&stand)?;
+        b.set_joint_targets(&stand.joint_targets);
+        let t = Instant::now();
+        for _ in 0..per_round * n_step {
+            b.raw_step()?;
+        }
+        raw_s += t.elapsed().as_secs_f64();
+        raw_n += per_round * n_step;
+    }
+    let raw = raw_n as f64 / raw_s.max(1e-12);
+    let envr = env_n as f64 / env_s.max(1e-12);
+    Ok(StepBenchReport {
+        backend: name,
+        terrain: scene.terrain.name.clone(),
+        physics_steps: env_n,
+        raw_steps_per_second: raw,
+        env_steps_per_second: envr,
+        overhead_ratio: raw / envr,
+        overhead_percent: (raw / envr - 1.0) * 100.0,
+    })
+}

@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Creates the project's Python venv (.venv) with the engines' wheels and links MuJoCo's library into
+# native/mujoco/ where the build finds it. Idempotent: a second run only checks.
+#
+#   scripts/setup-venv.sh            # uses /usr/bin/python3 (CPython 3.11 with a shared libpython)
+#   RAT_PYTHON=/path/python3.10 scripts/setup-venv.sh
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+py="${RAT_PYTHON:-/usr/bin/python3}"
+venv="$root/.venv"
+req="$root/scripts/requirements.txt"
+
+if ! command -v "$py" >/dev/null 2>&1; then
+  echo "setup-venv: $py not found; install CPython 3.11 (Debian: apt-get install python3 python3-venv libpython3.11)" >&2
+  exit 1
+fi
+if ! "$py" -c 'import sys; sys.exit(0 if sys.version_info[:2] in ((3, 10), (3, 11)) else 1)'; then
+  echo "setup-venv: $py is $("$py" --version 2>&1); pybullet 3.2.7 has wheels for CPython 3.10/3.11 only (set RAT_PYTHON)" >&2
+  exit 1
+fi
+if [ ! -x "$venv/bin/python" ]; then
+  "$py" -m venv "$venv" || { echo "setup-venv: creating the venv failed; install python3-venv" >&2; exit 1; }
+fi
+stamp="$venv/.rat-requirements"
+if [ ! -f "$stamp" ] || ! cmp -s "$req" "$stamp"; then
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --only-binary=:all: -r "$req"
+  cp "$req" "$stamp"
+fi
+pkg="$("$venv/bin/python" -c 'import mujoco, os; print(os.path.dirname(os.path.realpath(mujoco.__file__)))')"
+lib="$pkg/libmujoco.so.3.17.0"
+if [ ! -f "$lib" ]; then
+  echo "setup-venv: $lib missing from the mujoco wheel" >&2
+  exit 1
+fi
+ln -sfn "$lib" "$root/native/mujoco/libmujoco.so.3.17.0"
+"$venv/bin/python" - <<'PY'
+import importlib, sys
+for name in ("mujoco", "numpy"):
+    importlib.import_module(name)
+import os
+# pybullet prints its build time on import; keep this script's output quiet.
+fd = os.dup(1); os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
+try:
+    import pybullet  # noqa: F401
+finally:
+    os.dup2(fd, 1)
+import mujoco
+assert mujoco.__version__ == "3.17.0", mujoco.__version__
+PY
+echo "setup-venv: ready ($venv, MuJoCo library linked into native/mujoco/)" >&2
