@@ -33,7 +33,7 @@ if [ ! -f "$lib" ]; then
   exit 1
 fi
 ln -sfn "$lib" "$root/native/mujoco/libmujoco.so.3.17.0"
-"$venv/bin/python" - <<'PY'
+"$venv/bin/python" - >&2 <<'PY'
 import importlib, sys
 for name in ("mujoco", "numpy"):
     importlib.import_module(name)
