@@ -261,11 +261,13 @@ impl LegGeometry {
         (self.min_reach, self.max_reach)
     }
 
-    fn front(&self) -> bool {
-        self.sign > 0.0
-    }
-
     /// Inverse kinematics (eq. 8): joint angles and motor signals that put the foot at `target`.
+    ///
+    /// Closed form with two `atan2` and two square roots: with `S = l1 + l_a`, `D = |l1 - l_a|`
+    /// and `d = |target|`, the triangle `(l1, l_a, d)` has `16 A^2 = (S - d)(S + d)(d - D)(d + D)`
+    /// (a product that stays accurate near the edges of the workspace); the knee interior angle is
+    /// `atan2(4A, l1^2 + l_a^2 - d^2)` and the thigh angle the direction of the target turned by
+    /// the hip's interior angle `atan2(4A, l1^2 + d^2 - l_a^2)`, folded into one `atan2`.
     ///
     /// # Errors
     /// [`KinematicsError::NonFinite`] for a NaN/infinite target, [`KinematicsError::Unreachable`]
@@ -276,7 +278,8 @@ impl LegGeometry {
         if !(x.is_finite() && z.is_finite()) {
             return Err(KinematicsError::NonFinite { leg: self.leg, x_m: x, z_m: z });
         }
-        let d = x.hypot(z);
+        let d2 = x * x + z * z;
+        let d = d2.sqrt();
         let slack = 1e-12 * self.max_reach;
         if d > self.max_reach + slack || d < self.min_reach - slack || d == 0.0 {
             return Err(KinematicsError::Unreachable {
@@ -288,15 +291,26 @@ impl LegGeometry {
                 max_reach_m: self.max_reach,
             });
         }
-        let d = d.clamp(self.min_reach, self.max_reach);
+        let (s_, d_) = (self.max_reach, self.min_reach);
+        // 4 * area of the triangle (l1, l_a, d), clamped at the workspace edges.
+        let four_area = ((s_ - d).max(0.0) * (s_ + d) * (d - d_).max(0.0) * (d + d_)).sqrt();
         let l1 = self.links.l1_m;
-        // Interior angles of the triangle (l1, l_a, d): at the knee and at the hip.
-        let gamma_a = angle_opposite(l1, self.l_a, d);
-        let gamma_o = angle_opposite(l1, d, self.l_a);
-        let phi = x.atan2(-z);
-        let psi_thigh = if self.front() { phi - gamma_o } else { phi + gamma_o };
-        let joints = self.joints_from_config(psi_thigh, gamma_a);
-        let motors = self.motors_from_config(psi_thigh, gamma_a);
+        let (l1sq, lasq) = (l1 * l1, self.l_a * self.l_a);
+        // Knee interior angle: cos ~ (l1^2 + l_a^2 - d^2), sin ~ 4A (common factor 2 l1 l_a).
+        let knee_cos_num = l1sq + lasq - d2;
+        let gamma_a = four_area.atan2(knee_cos_num);
+        // Hip interior angle: cos ~ (l1^2 + d^2 - l_a^2), sin ~ 4A (common factor 2 l1 d).
+        let hc = l1sq + d2 - lasq;
+        let hs = self.sign * four_area;
+        // Target direction from the downward vertical: sin ~ x, cos ~ -z (common factor d).
+        // Thigh angle = phi - sign * gamma_o: sin(phi - g) and cos(phi - g) up to a positive factor.
+        let psi_thigh = (x * hc + z * hs).atan2(-z * hc + x * hs);
+        let joints = JointAngles { hip: -psi_thigh, knee: self.sign * (gamma_a - PI) };
+        // Motor 2 from cos(gamma_3) = cos(gamma_a + sign beta), no trigonometry needed.
+        let inv = 1.0 / (2.0 * l1 * self.l_a);
+        let (ca, sa) = (knee_cos_num * inv, four_area * inv);
+        let cos_g3 = ca * self.cos_beta - self.sign * sa * self.sin_beta;
+        let motors = self.motors_from_cos(psi_thigh, cos_g3);
         Ok(LegSolution { joints, motors })
     }
 
@@ -309,9 +323,15 @@ impl LegGeometry {
     /// Motor signals from the thigh swing angle and the knee interior angle.
     #[inline]
     fn motors_from_config(&self, psi_thigh: f64, gamma_a: f64) -> MotorSignals {
-        let LinkLengths { l1_m: l1, l2_m: l2, lr0_m, rp_m, .. } = self.links;
         // cos(gamma_a + sign * beta)
         let cos_g3 = gamma_a.cos() * self.cos_beta - self.sign * gamma_a.sin() * self.sin_beta;
+        self.motors_from_cos(psi_thigh, cos_g3)
+    }
+
+    /// Motor signals from the thigh swing angle and `cos(gamma_3)`.
+    #[inline]
+    fn motors_from_cos(&self, psi_thigh: f64, cos_g3: f64) -> MotorSignals {
+        let LinkLengths { l1_m: l1, l2_m: l2, lr0_m, rp_m, .. } = self.links;
         let ob = (l1 * l1 + l2 * l2 - 2.0 * l1 * l2 * cos_g3).max(0.0).sqrt();
         MotorSignals {
             q1: self.sign * psi_thigh,
