@@ -4,6 +4,7 @@
 
 pub mod backends;
 pub mod error;
+pub mod report;
 pub mod run;
 
 pub use backends::BackendKind;

@@ -39,6 +39,18 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The main job: the open-loop trot on every terrain and every compiled backend, as a table.
+    Report {
+        /// Backends to run (comma-separated, or `all` for every compiled one).
+        #[arg(long, default_value = "all")]
+        backends: String,
+        /// RL steps per episode.
+        #[arg(long, default_value_t = 200)]
+        rl_steps: u64,
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Measure raw engine steps/s against env steps/s on one backend and terrain.
     BenchStep {
         /// Physics backend.
@@ -90,6 +102,18 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                     s.passed,
                     s.termination.as_deref().unwrap_or(if s.truncated { "time limit" } else { "running" })
                 );
+            }
+        }
+        Command::Report { backends, rl_steps, json } => {
+            let kinds = BackendKind::parse_list(&backends)?;
+            if kinds.is_empty() {
+                return Err(BenchError::NotCompiled { name: "rapier".into(), compiled: vec![] });
+            }
+            let rows = rat_bench::report::trot_table(&kinds, rl_steps)?;
+            if json {
+                print_json(&rows);
+            } else {
+                print!("{}", rat_bench::report::markdown_table(&rows));
             }
         }
         Command::BenchStep { backend, terrain, steps, json } => {
