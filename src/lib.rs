@@ -1,7 +1,11 @@
 //! Facade of the rat-robot locomotion workspace: re-exports [`rat_core`] and, behind the features
-//! `rapier`, `mujoco` and `pybullet`, the backends. The workspace's cross-crate integration tests
-//! live in `tests/` next to this crate.
+//! `rapier` (on by default), `mujoco` and `pybullet`, the backends. The workspace's cross-crate
+//! integration tests live in `tests/` next to this crate.
 #![warn(missing_docs)]
 
 pub use rat_core as core;
 pub use rat_core::nalgebra;
+
+/// The Rapier backend (pure Rust, the embedded default): [`rat_rapier`].
+#[cfg(feature = "rapier")]
+pub use rat_rapier as rapier;

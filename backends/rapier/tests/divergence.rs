@@ -1,0 +1,162 @@
+//! Divergences and bad input are typed errors, never panics.
+
+use rat_core::backend::PhysicsBackend;
+use rat_core::env::{Env, Termination};
+use rat_core::error::{BackendError, DivergenceReason};
+use rat_core::spec::{EnvSpec, Scene};
+use rat_rapier::RapierBackend;
+
+fn backend(scene: &Scene) -> (RapierBackend, rat_core::backend::InitialState) {
+    let env = Env::new(
+        RapierBackend::new(scene).unwrap(),
+        scene,
+        &EnvSpec::shipped(),
+    )
+    .unwrap();
+    let init = env.initial_state(0);
+    (env.into_backend(), init)
+}
+
+fn out_of_bounds(e: &BackendError) -> Option<(&str, f64, f64)> {
+    match e {
+        BackendError::Diverged {
+            reason:
+                DivergenceReason::OutOfBounds {
+                    quantity,
+                    value,
+                    limit,
+                },
+            ..
+        } => Some((quantity, *value, *limit)),
+        _ => None,
+    }
+}
+
+#[test]
+fn a_robot_buried_in_the_ground_is_a_penetration_blow_up() {
+    let scene = Scene::shipped("flat").unwrap();
+    let (mut b, mut init) = backend(&scene);
+    init.body_position_m.z = -0.02;
+    b.reset(&init).unwrap();
+    b.set_joint_targets(&init.joint_targets);
+    let e = b.step().unwrap_err();
+    let (quantity, value, limit) = out_of_bounds(&e).unwrap_or_else(|| panic!("{e}"));
+    assert!(quantity.contains("penetration"), "{e}");
+    assert!(value > limit && limit == 0.01, "{e}");
+    // The world stays diverged until reset.
+    assert_eq!(b.step().unwrap_err(), e);
+    let (_, good) = backend(&scene);
+    b.reset(&good).unwrap();
+    b.step().unwrap();
+}
+
+#[test]
+fn absurd_speeds_and_non_finite_states_are_divergences() {
+    let mut scene = Scene::shipped("flat").unwrap();
+    scene.robot.simulation.gravity_mps2 = 1e5;
+    let (mut b, init) = backend(&scene);
+    b.reset(&init).unwrap();
+    let e = b.step().unwrap_err();
+    let (quantity, value, _) = out_of_bounds(&e).unwrap_or_else(|| panic!("{e}"));
+    assert!(quantity.contains("trunk speed") && value > 25.0, "{e}");
+
+    // So large that Rapier's own state overflows: it quarantines the bodies, reported as such.
+    scene.robot.simulation.gravity_mps2 = 1e200;
+    let (mut b, init) = backend(&scene);
+    b.reset(&init).unwrap();
+    match b.step().unwrap_err() {
+        BackendError::Diverged {
+            reason: DivergenceReason::NonFinite { quantity },
+            sim_time_s,
+            ..
+        } => {
+            assert!(quantity.contains("quarantined"), "{quantity}");
+            assert!((sim_time_s - 0.002).abs() < 1e-12);
+        }
+        e => panic!("{e}"),
+    }
+}
+
+#[test]
+fn the_env_ends_a_diverging_episode() {
+    let mut scene = Scene::shipped("flat").unwrap();
+    scene.robot.simulation.gravity_mps2 = 1e5;
+    let mut spec = EnvSpec::shipped();
+    spec.episode.settle_steps = 0;
+    let mut env = Env::new(RapierBackend::new(&scene).unwrap(), &scene, &spec).unwrap();
+    env.reset(0).unwrap();
+    let out = env.step(&[1.0; 4]).unwrap();
+    assert!(out.terminated);
+    assert!(
+        matches!(out.info.termination, Some(Termination::Diverged { .. })),
+        "{:?}",
+        out.info.termination
+    );
+    assert_eq!(
+        out.reward,
+        spec.episode.divergence_penalty + out.info.reward_terms.forward_velocity
+    );
+}
+
+#[test]
+fn bad_input_is_a_typed_error() {
+    let scene = Scene::shipped("flat").unwrap();
+    let (mut b, init) = backend(&scene);
+    b.reset(&init).unwrap();
+    let mut t = init.joint_targets;
+    t[3] = f64::NAN;
+    b.set_joint_targets(&t);
+    let e = b.step().unwrap_err();
+    assert!(
+        matches!(e, BackendError::Engine { .. }) && e.to_string().contains("RF_knee"),
+        "{e}"
+    );
+    // Finite targets again: stepping resumes.
+    b.set_joint_targets(&init.joint_targets);
+    b.step().unwrap();
+
+    let mut bad = init;
+    bad.body_position_m.x = f64::INFINITY;
+    assert!(matches!(b.reset(&bad), Err(BackendError::Engine { .. })));
+    let mut bad = init;
+    bad.joint_angles[1] = 3.0;
+    let e = b.reset(&bad).unwrap_err();
+    assert!(
+        e.to_string().contains("LF_knee") && e.to_string().contains("outside"),
+        "{e}"
+    );
+
+    // An invalid spec or setting is a build error.
+    let mut s = scene.clone();
+    s.terrain.friction.sliding = -1.0;
+    assert!(matches!(
+        RapierBackend::new(&s),
+        Err(BackendError::Build { .. })
+    ));
+    let mut s = scene.clone();
+    s.robot.servo.torque_limit_nm = f64::NAN;
+    assert!(matches!(
+        RapierBackend::new(&s),
+        Err(BackendError::Build { .. })
+    ));
+    let settings = rat_rapier::RapierSettings {
+        substeps: 0,
+        ..Default::default()
+    };
+    assert!(matches!(
+        RapierBackend::with_settings(&scene, settings),
+        Err(BackendError::Build { .. })
+    ));
+}
+
+#[test]
+fn targets_are_clamped_into_the_joint_ranges() {
+    let scene = Scene::shipped("flat").unwrap();
+    let (mut b, init) = backend(&scene);
+    b.reset(&init).unwrap();
+    b.set_joint_targets(&[10.0; 8]);
+    let model = rat_core::model::RobotModel::compile(&scene.robot).unwrap();
+    for (j, t) in b.joint_targets().iter().enumerate() {
+        assert_eq!(*t, model.joints[j].range_rad.1);
+    }
+}
