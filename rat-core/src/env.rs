@@ -641,12 +641,13 @@ mod tests {
         });
         b.expect_sensors().returning(move || {
             let k = steps.load(Ordering::SeqCst) as f64;
-            let mut f = SensorFrame::default();
-            f.sim_time_s = 0.002 * k;
-            f.imu_velocity_body = Vector3::new(k, 0.5, 0.0);
-            f.imu_gyro_body = Vector3::new(0.0, 0.0, -k);
-            f.imu_position_world = Vector3::new(0.0, 0.0, 0.064);
-            Ok(f)
+            Ok(SensorFrame {
+                sim_time_s: 0.002 * k,
+                imu_velocity_body: Vector3::new(k, 0.5, 0.0),
+                imu_gyro_body: Vector3::new(0.0, 0.0, -k),
+                imu_position_world: Vector3::new(0.0, 0.0, 0.064),
+                ..SensorFrame::default()
+            })
         });
         b
     }
