@@ -124,14 +124,21 @@ impl std::fmt::Debug for RapierSnapshot {
 ///
 /// ```
 /// use rat_core::backend::PhysicsBackend;
-/// use rat_core::spec::Scene;
+/// use rat_core::env::Env;
+/// use rat_core::spec::{EnvSpec, Scene};
 /// use rat_rapier::RapierBackend;
 ///
-/// let mut b = RapierBackend::new(&Scene::shipped("flat").unwrap()).unwrap();
-/// assert_eq!(b.timestep(), 0.002);
+/// let scene = Scene::shipped("flat").unwrap();
+/// let env = Env::new(RapierBackend::new(&scene).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
+/// // The env knows the standing pose on this terrain.
+/// let stand = env.initial_state(0);
+/// let mut b = env.into_backend();
+/// b.reset(&stand).unwrap();
+/// b.set_joint_targets(&stand.joint_targets);
 /// b.step().unwrap();
 /// let f = b.sensors().unwrap();
 /// assert!((f.sim_time_s - 0.002).abs() < 1e-12);
+/// assert!((f.imu_position_world.z - stand.body_position_m.z).abs() < 1e-3);
 /// ```
 pub struct RapierBackend {
     settings: RapierSettings,
@@ -166,9 +173,9 @@ fn fingerprint(scene: &Scene, settings: &RapierSettings) -> u64 {
 }
 
 impl RapierBackend {
-    /// Builds the scene with the default [`RapierSettings`] and resets the robot to rest at zero
-    /// joint angles with the trunk frame at the origin (call [`reset`](PhysicsBackend::reset)
-    /// before stepping).
+    /// Builds the scene with the default [`RapierSettings`]. The robot starts at rest with zero
+    /// joint angles and the trunk frame at the origin, i.e. partly inside the ground: call
+    /// [`reset`](PhysicsBackend::reset) with a real initial state before stepping.
     ///
     /// # Errors
     /// [`BackendError::Build`] when the robot or terrain spec is invalid or Rapier refuses the

@@ -1,4 +1,8 @@
 //! The Rapier world is the compiled robot model: kinematics, masses, terrain geometry.
+//!
+//! These checks read Rapier's own types with `f64` tolerances, so they run in the default `f64`
+//! build only (the `f32` build exists to repeat the precision comparison).
+#![cfg(feature = "f64")]
 
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
@@ -232,6 +236,9 @@ fn imu_readings_are_the_derivatives_of_its_pose() {
         prev = f;
     }
     let (v_err, w_err, v_scale) = (v_err / n, w_err / n, v_scale / n);
+    println!(
+        "mean velocity error {v_err:.2e} m/s at {v_scale:.3} m/s, mean gyro error {w_err:.2e} rad/s"
+    );
     assert!(
         v_err < 0.02 * v_scale,
         "mean velocity error {v_err} m/s at a mean speed of {v_scale} m/s"

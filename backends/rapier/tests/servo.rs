@@ -164,6 +164,10 @@ fn backward_euler_law_is_the_overdamped_alternative() {
 }
 
 #[test]
+#[cfg_attr(
+    not(feature = "f64"),
+    ignore = "an f32 joint angle cannot resolve the 4e-7 rad servo deflection under a leg's weight"
+)]
 fn holding_torques_balance_gravity() {
     let (mut b, model, mut init) = stand(ServoLaw::MujocoImplicitFast);
     // Thighs swung 0.6 rad from vertical, so the gravity torques are large.
@@ -201,8 +205,12 @@ fn holding_torques_balance_gravity() {
                 })
                 .sum();
             let servo = f.joint_torques[j];
+            println!(
+                "{}: servo {servo:.6e} N m, gravity {gravity:.6e} N m",
+                model.joints[j].name
+            );
             assert!(
-                (servo + gravity).abs() < 1e-6 + 1e-3 * gravity.abs(),
+                (servo + gravity).abs() < 1e-9 + 1e-5 * gravity.abs(),
                 "{}: servo {servo:.6} N m against gravity {gravity:.6} N m",
                 model.joints[j].name
             );

@@ -3,11 +3,12 @@
 //! not passed.
 //!
 //! On the shipped spec the Rapier twin shows the pattern except on the slope, where it stalls at
-//! about 0.6 m (the MuJoCo twin built from the same spec stalls too, see the crate README): the
-//! shipped robot's centre of mass lies 7.5 mm behind the midpoint of its hips, so in every
-//! diagonal stance the trunk tips back onto a swinging hind foot, which then drags. Moving the
-//! hips 7.5 mm back (a spec change proposed to the spec's owner, not committed) gives the whole
-//! pattern; the last test checks it.
+//! about 0.55 m; the MuJoCo twin built from the same spec stalls too (see the crate README). The
+//! twin walks nose-up by 5.6 degrees with its hind feet dragging through the second half of every
+//! swing, and on the slope the rear sinks further. Moving the hips 7.5 mm back, which puts the
+//! robot's centre of mass on the midpoint of its hips (a spec change proposed to the spec's
+//! owner, not committed), gives the whole pattern, robustly over seeds and solver settings; the
+//! last test checks it.
 
 use rat_core::env::Env;
 use rat_core::rollout::{RolloutSummary, rollout};
@@ -71,7 +72,7 @@ fn shipped_spec_walks_on_flat_ground_and_stops_at_the_obstacles() {
 }
 
 #[test]
-#[ignore = "fails on the shipped spec (uphill 0.56 m < 1.5 m): the twin tips backwards, see the crate README; passes with the proposed hip positions"]
+#[ignore = "fails on the shipped spec (uphill 0.56 m < 1.5 m) in Rapier and in MuJoCo, see the crate README; passes with the proposed hip positions"]
 fn shipped_spec_climbs_the_slope() {
     climbs(&RobotSpec::shipped());
 }
