@@ -44,7 +44,7 @@ fn step(c: &mut Criterion) {
         let mut k = 0usize;
         group.bench_function(terrain, |bench| {
             bench.iter(|| {
-                if k % REWIND == 0 {
+                if k.is_multiple_of(REWIND) {
                     b.restore(&snap).expect("restore");
                 }
                 b.set_joint_targets(&targets[k % targets.len()]);
