@@ -1,0 +1,191 @@
+//! Criterion benches of the learning hot path: MLP forward, an MLP train step at batch 64, one PPO
+//! minibatch step, a whole PPO update on a filled buffer, and rollout collection with 1 and 2
+//! worker threads on the treadmill test backend.
+//!
+//! `cargo bench -p rat-policies --bench ppo` (the `testing` feature is enabled by the crate's
+//! dev-dependencies).
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use rat_core::nalgebra::DMatrix;
+use rat_core::spec::{ActionSpace, EnvSpec, Scene};
+use rat_policies::GaussianMlp;
+use rat_policies::adam::{Adam, clip_grad_norm};
+use rat_policies::buffer::RolloutBuffer;
+use rat_policies::config::PpoConfig;
+use rat_policies::mlp::{Activation, Mlp, MlpWorkspace};
+use rat_policies::ppo::{Minibatch, PpoScratch, loss_and_grad, update};
+use rat_policies::rng::{STREAM_SHUFFLE, stream};
+use rat_policies::testing::{Treadmill, TreadmillParams};
+use rat_policies::workers::{EnvPool, Start};
+use std::hint::black_box;
+use std::sync::Arc;
+use std::time::Duration;
+
+fn inputs(rows: usize, cols: usize) -> DMatrix<f64> {
+    DMatrix::from_fn(rows, cols, |i, j| ((i * 31 + j * 7) as f64 * 0.013).sin())
+}
+
+fn mlp_forward(c: &mut Criterion) {
+    let mlp = Mlp::new(&[12, 64, 64, 4], Activation::Tanh, 0).unwrap();
+    let mut g = c.benchmark_group("mlp_forward_12-64-64-4");
+    for batch in [1usize, 64] {
+        let x = inputs(12, batch);
+        let mut ws = MlpWorkspace::new();
+        g.bench_with_input(BenchmarkId::new("batch", batch), &x, |b, x| {
+            b.iter(|| black_box(mlp.forward_ws(&x.as_view(), &mut ws).unwrap()[(0, 0)]))
+        });
+    }
+    g.finish();
+}
+
+/// Forward, mean-squared-error gradient, backward, Adam: one supervised train step.
+fn mlp_train_step(c: &mut Criterion) {
+    let mut mlp = Mlp::new(&[12, 64, 64, 4], Activation::Tanh, 0).unwrap();
+    let x = inputs(12, 64);
+    let target = inputs(4, 64);
+    let mut ws = MlpWorkspace::new();
+    let mut grad = vec![0.0; mlp.params().len()];
+    let mut adam = Adam::new(grad.len(), PpoConfig::shipped().adam);
+    c.bench_function("mlp_train_step_12-64-64-4_batch64", |b| {
+        b.iter(|| {
+            let y = mlp.forward_ws(&x.as_view(), &mut ws).unwrap();
+            let d = (y - &target) * (2.0 / 64.0);
+            grad.fill(0.0);
+            mlp.backward_ws(&mut ws, &d, &mut grad).unwrap();
+            adam.step(mlp.params_mut(), &grad, 1e-4);
+            black_box(grad[0])
+        })
+    });
+}
+
+fn policy() -> (GaussianMlp, PpoConfig) {
+    let c = PpoConfig::shipped();
+    (
+        GaussianMlp::new(ActionSpace::Hierarchical, &c.network, c.obs_norm, 0).unwrap(),
+        c,
+    )
+}
+
+/// A buffer filled by a real collection on the treadmill.
+fn filled_buffer(p: &GaussianMlp, n_steps: usize) -> RolloutBuffer {
+    let c = PpoConfig::shipped();
+    let (mut pool, _) = EnvPool::start(
+        Arc::new(Treadmill::build),
+        &Scene::shipped("flat").unwrap(),
+        &EnvSpec::shipped(),
+        0,
+        1,
+        None,
+        Start::Fresh,
+    )
+    .unwrap();
+    let seg = pool
+        .collect(Arc::new(p.clone()), n_steps)
+        .unwrap()
+        .remove(0);
+    let mut b = RolloutBuffer::new(1, n_steps, 12, 4);
+    b.obs.copy_from_slice(&seg.obs);
+    b.actions.copy_from_slice(&seg.actions);
+    b.log_probs.copy_from_slice(&seg.log_probs);
+    b.values.copy_from_slice(&seg.values);
+    b.rewards.copy_from_slice(&seg.rewards);
+    b.terminated.copy_from_slice(&seg.terminated);
+    b.truncated.copy_from_slice(&seg.truncated);
+    b.terminal_values.copy_from_slice(&seg.terminal_values);
+    b.last_values[0] = seg.last_value;
+    b.compute_gae(c.gamma, c.gae_lambda);
+    b
+}
+
+/// One PPO gradient step on a minibatch of 64: loss and gradient of the mean network, log-std and
+/// value network, gradient-norm clipping, Adam.
+fn ppo_minibatch_step(c: &mut Criterion) {
+    let (mut p, cfg) = policy();
+    let buffer = filled_buffer(&p, 256);
+    let mut mb = Minibatch::default();
+    mb.gather(&buffer, &(0..64).collect::<Vec<_>>());
+    let mut s = PpoScratch::new();
+    let mut grad = vec![0.0; p.num_params()];
+    let mut adam = Adam::new(p.num_params(), cfg.adam);
+    c.bench_function("ppo_minibatch_step_batch64", |b| {
+        b.iter(|| {
+            let parts = loss_and_grad(&p, &mb, &cfg, &mut s, &mut grad).unwrap();
+            clip_grad_norm(&mut grad, cfg.max_grad_norm);
+            adam.step(p.params_mut(), &grad, 1e-6);
+            black_box(parts.total)
+        })
+    });
+}
+
+/// A whole PPO update at SB3's defaults: 2048 transitions, 10 epochs of 32 minibatches of 64.
+fn ppo_update(c: &mut Criterion) {
+    let (p0, cfg) = policy();
+    let buffer = filled_buffer(&p0, 2048);
+    let mut g = c.benchmark_group("ppo_update");
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    g.bench_function("2048_transitions_10_epochs_batch64", |b| {
+        b.iter_batched(
+            || {
+                (
+                    p0.clone(),
+                    Adam::new(p0.num_params(), cfg.adam),
+                    stream(0, STREAM_SHUFFLE),
+                    PpoScratch::new(),
+                )
+            },
+            |(mut p, mut adam, mut rng, mut s)| {
+                black_box(
+                    update(&mut p, &mut adam, &buffer, &cfg, &mut rng, &mut s, 0)
+                        .unwrap()
+                        .loss,
+                )
+            },
+            criterion::BatchSize::LargeInput,
+        )
+    });
+    g.finish();
+}
+
+/// Rollout collection with 1 and 2 worker threads: 512 RL steps per environment. `load` 0 is the
+/// bare treadmill (the env's mapping and IK dominate); `load` 40 adds about the cost of a physics
+/// engine per physics step.
+fn collect(c: &mut Criterion) {
+    let (p, _) = policy();
+    let p = Arc::new(p);
+    let n_steps = 512;
+    for load in [0u32, 40] {
+        let mut g = c.benchmark_group(format!("collect_treadmill_load{load}"));
+        g.sample_size(10).measurement_time(Duration::from_secs(8));
+        for workers in [1usize, 2] {
+            let params = TreadmillParams {
+                load,
+                ..TreadmillParams::default()
+            };
+            let factory = Arc::new(move |_: &Scene| Ok(Treadmill::new(params)));
+            let (mut pool, _) = EnvPool::start(
+                factory,
+                &Scene::shipped("flat").unwrap(),
+                &EnvSpec::shipped(),
+                0,
+                workers,
+                None,
+                Start::Fresh,
+            )
+            .unwrap();
+            g.throughput(Throughput::Elements((n_steps * workers) as u64));
+            g.bench_function(BenchmarkId::new("workers", workers), |b| {
+                b.iter(|| black_box(pool.collect(p.clone(), n_steps).unwrap().len()))
+            });
+        }
+        g.finish();
+    }
+}
+
+criterion_group!(
+    benches,
+    mlp_forward,
+    mlp_train_step,
+    ppo_minibatch_step,
+    ppo_update,
+    collect
+);
+criterion_main!(benches);

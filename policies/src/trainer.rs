@@ -1,0 +1,602 @@
+//! The PPO trainer: Algorithm 1 of the paper with K parallel environments.
+//!
+//! Each [`iterate`](Trainer::iterate) is one pass of the algorithm's loop body until the buffer is
+//! full: the K workers collect `n_steps` transitions each with the current policy (the buffer
+//! `beta` of Algorithm 1 holds `n_steps * K`), GAE computes advantages and returns, PPO updates the
+//! policy ([`ppo::update`]), the observation normaliser merges the rollout, and the buffer is
+//! reused for the next collection.
+//!
+//! # Determinism
+//!
+//! Same setup (scene, env spec, config, seed, K) gives bit-identical training: every random draw
+//! comes from a stream derived from the seed ([`rng`](crate::rng)), every reduction runs in a fixed
+//! order (environments in index order, transitions in time order, minibatches in shuffled order),
+//! and the workers only exchange whole segments with the trainer. Results are bit-identical on the
+//! same machine and build; `matrixmultiply` picks its SIMD kernel from the CPU, so another CPU may
+//! round differently. A run resumed from a [`Checkpoint`] continues exactly as the uninterrupted run
+//! (the wall-clock columns aside).
+//!
+//! ```no_run
+//! # use rat_policies::trainer::{TrainSetup, Trainer};
+//! # use rat_policies::config::PpoConfig;
+//! # use rat_core::spec::{EnvSpec, Scene};
+//! # fn demo<B: rat_core::PhysicsBackend + 'static>(build: fn(&Scene) -> Result<B, rat_core::BackendError>) -> Result<(), rat_policies::TrainError> {
+//! let setup = TrainSetup { scene: Scene::shipped("flat")?, env_spec: EnvSpec::shipped(), config: PpoConfig::shipped(), seed: 0, num_envs: 2 };
+//! let mut trainer = Trainer::new(setup, build)?;
+//! while trainer.counters().rl_steps < 100_000 {
+//!     let row = trainer.iterate()?;
+//!     println!("{} RL steps: mean return {:?}", row.rl_steps, row.mean_return);
+//! }
+//! trainer.checkpoint().save("checkpoint.json")?;
+//! # Ok(()) }
+//! ```
+
+use crate::adam::Adam;
+use crate::buffer::RolloutBuffer;
+use crate::checkpoint::{Checkpoint, PolicyFile, TrainingInfo};
+use crate::config::PpoConfig;
+use crate::error::{CheckpointError, TrainError};
+use crate::gaussian::GaussianMlp;
+use crate::ppo::{self, PpoScratch, UpdateStats};
+use crate::rng::{RngState, STREAM_SHUFFLE, stream};
+use crate::workers::{EnvPool, EnvState, EpisodeRecord, Segment, Start};
+use rand_chacha::ChaCha8Rng;
+use rat_core::backend::PhysicsBackend;
+use rat_core::error::BackendError;
+use rat_core::spec::{EnvSpec, Scene};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Finished episodes kept for the progress statistics (SB3's `stats_window_size`).
+pub const EPISODE_WINDOW: usize = 100;
+
+/// What defines a training run (all of it must match to resume).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainSetup {
+    /// Robot and terrain.
+    pub scene: Scene,
+    /// Env spec; its `action_space` selects hierarchical or joint-space training.
+    pub env_spec: EnvSpec,
+    /// PPO configuration.
+    pub config: PpoConfig,
+    /// Run seed.
+    pub seed: u64,
+    /// Parallel environments (worker threads), at least 1.
+    pub num_envs: usize,
+}
+
+/// Progress counters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Counters {
+    /// RL steps (transitions) collected, over all environments.
+    pub rl_steps: u64,
+    /// Physics steps simulated, settling after resets included.
+    pub physics_steps: u64,
+    /// PPO updates done.
+    pub updates: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+}
+
+/// One row of `progress.csv`: the state after an update.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProgressRow {
+    /// Update number (0-based).
+    pub update: u64,
+    /// RL steps so far.
+    pub rl_steps: u64,
+    /// Physics steps so far.
+    pub physics_steps: u64,
+    /// Episodes finished so far.
+    pub episodes: u64,
+    /// Wall-clock time of training so far (s).
+    pub wall_seconds: f64,
+    /// Mean return of the last (up to) 100 finished episodes; `None` before the first.
+    pub mean_return: Option<f64>,
+    /// Standard deviation of those returns.
+    pub std_return: Option<f64>,
+    /// Mean forward distance of those episodes (m).
+    pub mean_distance_m: Option<f64>,
+    /// Mean length of those episodes (RL steps).
+    pub mean_episode_length: Option<f64>,
+    /// Fraction of those episodes that crossed the finish line.
+    pub pass_rate: Option<f64>,
+    /// Mean standard deviation of the policy (normalised action space), after the update.
+    pub policy_std: f64,
+    /// Mean clipped-surrogate loss of the update.
+    pub policy_loss: f64,
+    /// Mean value loss.
+    pub value_loss: f64,
+    /// Mean entropy loss (minus the entropy, nats).
+    pub entropy_loss: f64,
+    /// Approximate KL divergence (last epoch).
+    pub approx_kl: f64,
+    /// Fraction of clipped ratios.
+    pub clip_fraction: f64,
+    /// Explained variance of the returns by the values (`None` for constant returns).
+    pub explained_variance: Option<f64>,
+    /// Mean gradient norm before clipping.
+    pub grad_norm: f64,
+    /// Wall-clock time of this update's collection (s).
+    pub collect_seconds: f64,
+    /// Wall-clock time of this update's optimisation (s).
+    pub update_seconds: f64,
+}
+
+impl ProgressRow {
+    /// The CSV header of [`to_csv`](Self::to_csv).
+    pub const CSV_HEADER: &'static str = "update,rl_steps,physics_steps,episodes,wall_seconds,mean_return,std_return,mean_distance_m,mean_episode_length,pass_rate,policy_std,policy_loss,value_loss,entropy_loss,approx_kl,clip_fraction,explained_variance,grad_norm,collect_seconds,update_seconds";
+
+    /// The row as CSV (empty fields for `None`).
+    pub fn to_csv(&self) -> String {
+        let o = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
+        format!(
+            "{},{},{},{},{:.3},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4}",
+            self.update,
+            self.rl_steps,
+            self.physics_steps,
+            self.episodes,
+            self.wall_seconds,
+            o(self.mean_return),
+            o(self.std_return),
+            o(self.mean_distance_m),
+            o(self.mean_episode_length),
+            o(self.pass_rate),
+            self.policy_std,
+            self.policy_loss,
+            self.value_loss,
+            self.entropy_loss,
+            self.approx_kl,
+            self.clip_fraction,
+            o(self.explained_variance),
+            self.grad_norm,
+            self.collect_seconds,
+            self.update_seconds
+        )
+    }
+}
+
+/// The PPO trainer over backend `B`.
+pub struct Trainer<B: PhysicsBackend + 'static> {
+    setup: TrainSetup,
+    backend: String,
+    policy: GaussianMlp,
+    adam: Adam,
+    shuffle_rng: ChaCha8Rng,
+    pool: EnvPool<B>,
+    buffer: RolloutBuffer,
+    scratch: PpoScratch,
+    counters: Counters,
+    recent: VecDeque<EpisodeRecord>,
+    history: Vec<ProgressRow>,
+    env_states: Vec<EnvState>,
+    wall_before: f64,
+    started: Instant,
+    last_stats: Option<UpdateStats>,
+    busy_seconds: f64,
+}
+
+impl<B: PhysicsBackend + 'static> std::fmt::Debug for Trainer<B> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Trainer")
+            .field("backend", &self.backend)
+            .field("counters", &self.counters)
+            .finish_non_exhaustive()
+    }
+}
+
+fn check_setup(setup: &TrainSetup) -> Result<(), TrainError> {
+    setup.config.validate()?;
+    setup.env_spec.validate()?;
+    setup.scene.terrain.validate()?;
+    if setup.num_envs == 0 || setup.num_envs > 1024 {
+        return Err(crate::error::ConfigError::invalid(
+            "num_envs",
+            setup.num_envs,
+            "must lie in 1..=1024",
+        )
+        .into());
+    }
+    Ok(())
+}
+
+impl<B: PhysicsBackend + 'static> Trainer<B> {
+    /// A fresh run: initialises the policy from the seed and starts `num_envs` workers, each
+    /// building its backend with `factory`.
+    ///
+    /// # Errors
+    /// [`TrainError::Config`] / [`TrainError::Spec`] for an invalid setup, and the errors of
+    /// [`EnvPool::start`].
+    pub fn new<F>(setup: TrainSetup, factory: F) -> Result<Trainer<B>, TrainError>
+    where
+        F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
+    {
+        check_setup(&setup)?;
+        let c = &setup.config;
+        let policy = GaussianMlp::new(
+            setup.env_spec.action_space,
+            &c.network,
+            c.obs_norm,
+            setup.seed,
+        )?;
+        let adam = Adam::new(policy.num_params(), c.adam);
+        let (pool, started) = EnvPool::start(
+            Arc::new(factory),
+            &setup.scene,
+            &setup.env_spec,
+            setup.seed,
+            setup.num_envs,
+            None,
+            Start::Fresh,
+        )?;
+        let counters = Counters {
+            physics_steps: started.physics_steps,
+            ..Counters::default()
+        };
+        let shuffle = stream(setup.seed, STREAM_SHUFFLE);
+        Ok(Self::assemble(
+            setup,
+            started.backend,
+            policy,
+            adam,
+            shuffle,
+            pool,
+            started.states,
+            counters,
+            VecDeque::new(),
+            vec![],
+            0.0,
+        ))
+    }
+
+    /// Continues the run saved in `checkpoint`, which must have been made with the same `setup` and
+    /// the same backend. Every environment replays its episode in progress (see
+    /// [`workers`](crate::workers)).
+    ///
+    /// # Errors
+    /// [`CheckpointError::Mismatch`] (as [`TrainError::Checkpoint`]) naming the first field that
+    /// differs (seed, number of environments, action space, env spec, scene, a config key, the
+    /// backend); [`TrainError::ReplayMismatch`] if an episode does not replay; the errors of
+    /// [`EnvPool::start`].
+    pub fn resume<F>(
+        checkpoint: Checkpoint,
+        setup: TrainSetup,
+        factory: F,
+    ) -> Result<Trainer<B>, TrainError>
+    where
+        F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
+    {
+        check_setup(&setup)?;
+        let mismatch = |field: &str, c: String, r: String| {
+            TrainError::Checkpoint(CheckpointError::Mismatch {
+                field: field.to_string(),
+                checkpoint: c,
+                requested: r,
+            })
+        };
+        let ck = checkpoint;
+        if ck.seed != setup.seed {
+            return Err(mismatch(
+                "seed",
+                ck.seed.to_string(),
+                setup.seed.to_string(),
+            ));
+        }
+        if ck.num_envs != setup.num_envs {
+            return Err(mismatch(
+                "num_envs",
+                ck.num_envs.to_string(),
+                setup.num_envs.to_string(),
+            ));
+        }
+        if ck.env_spec.action_space != setup.env_spec.action_space {
+            return Err(mismatch(
+                "action_space",
+                ck.env_spec.action_space.name().into(),
+                setup.env_spec.action_space.name().into(),
+            ));
+        }
+        if let Some((field, a, b)) = ck.config.differences(&setup.config).into_iter().next() {
+            return Err(mismatch(&format!("config.{field}"), a, b));
+        }
+        if ck.env_spec != setup.env_spec {
+            return Err(mismatch(
+                "env_spec",
+                "the checkpoint's env spec".into(),
+                "a different env spec".into(),
+            ));
+        }
+        if ck.scene.terrain.name != setup.scene.terrain.name {
+            return Err(mismatch(
+                "terrain",
+                ck.scene.terrain.name.clone(),
+                setup.scene.terrain.name.clone(),
+            ));
+        }
+        if ck.scene != setup.scene {
+            return Err(mismatch(
+                "scene",
+                format!("the checkpoint's `{}` scene", ck.scene.terrain.name),
+                "a different robot or terrain spec".into(),
+            ));
+        }
+        let policy = GaussianMlp::from_state(ck.policy).map_err(|e| {
+            TrainError::Checkpoint(CheckpointError::Inconsistent {
+                path: "<checkpoint>".into(),
+                field: format!("policy.{}", e.field),
+                reason: e.reason,
+            })
+        })?;
+        let shuffle = ck.shuffle_rng.restore().ok_or_else(|| {
+            TrainError::Checkpoint(CheckpointError::Inconsistent {
+                path: "<checkpoint>".into(),
+                field: "shuffle_rng".into(),
+                reason: "malformed generator state".into(),
+            })
+        })?;
+        let (pool, started) = EnvPool::start(
+            Arc::new(factory),
+            &setup.scene,
+            &setup.env_spec,
+            setup.seed,
+            setup.num_envs,
+            Some(ck.backend.clone()),
+            Start::Restore(ck.envs),
+        )?;
+        let recent = ck.recent_episodes.into_iter().collect();
+        Ok(Self::assemble(
+            setup,
+            started.backend,
+            policy,
+            ck.adam,
+            shuffle,
+            pool,
+            started.states,
+            ck.counters,
+            recent,
+            ck.history,
+            ck.wall_seconds,
+        ))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        setup: TrainSetup,
+        backend: String,
+        policy: GaussianMlp,
+        adam: Adam,
+        shuffle_rng: ChaCha8Rng,
+        pool: EnvPool<B>,
+        env_states: Vec<EnvState>,
+        counters: Counters,
+        recent: VecDeque<EpisodeRecord>,
+        history: Vec<ProgressRow>,
+        wall_before: f64,
+    ) -> Trainer<B> {
+        let buffer = RolloutBuffer::new(
+            setup.num_envs,
+            setup.config.n_steps,
+            policy.observation_dim(),
+            policy.action_dim(),
+        );
+        Trainer {
+            setup,
+            backend,
+            policy,
+            adam,
+            shuffle_rng,
+            pool,
+            buffer,
+            scratch: PpoScratch::new(),
+            counters,
+            recent,
+            history,
+            env_states,
+            wall_before,
+            started: Instant::now(),
+            last_stats: None,
+            busy_seconds: 0.0,
+        }
+    }
+
+    /// Collects one buffer, updates the policy on it, and returns the new progress row.
+    ///
+    /// # Errors
+    /// [`TrainError`] from an environment, a worker, or a diverging update. After an error the
+    /// trainer should be dropped and the run resumed from its last checkpoint.
+    pub fn iterate(&mut self) -> Result<&ProgressRow, TrainError> {
+        let t0 = Instant::now();
+        let snapshot = Arc::new(self.policy.clone());
+        let n = self.setup.config.n_steps;
+        let segments = self.pool.collect(snapshot, n)?;
+        let collect_seconds = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        self.fill_buffer(&segments);
+        let c = &self.setup.config;
+        self.buffer.compute_gae(c.gamma, c.gae_lambda);
+        let stats = ppo::update(
+            &mut self.policy,
+            &mut self.adam,
+            &self.buffer,
+            c,
+            &mut self.shuffle_rng,
+            &mut self.scratch,
+            self.counters.updates,
+        )?;
+        let raw: Vec<f64> = segments
+            .iter()
+            .flat_map(|s| s.raw_obs.iter().copied())
+            .collect();
+        self.policy.normalizer_mut().update(&raw)?;
+        let update_seconds = t1.elapsed().as_secs_f64();
+
+        self.counters.rl_steps += (n * self.setup.num_envs) as u64;
+        for s in &segments {
+            self.counters.physics_steps += s.physics_steps;
+            self.counters.episodes += s.episodes.len() as u64;
+            self.busy_seconds += s.busy_seconds;
+            for e in &s.episodes {
+                if self.recent.len() == EPISODE_WINDOW {
+                    self.recent.pop_front();
+                }
+                self.recent.push_back(e.clone());
+            }
+        }
+        self.env_states = segments.into_iter().map(|s| s.state).collect();
+        let row = self.row(&stats, collect_seconds, update_seconds);
+        self.counters.updates += 1;
+        self.last_stats = Some(stats);
+        self.history.push(row);
+        Ok(self.history.last().expect("a row was just pushed"))
+    }
+
+    fn fill_buffer(&mut self, segments: &[Segment]) {
+        let (n, od, ad) = (
+            self.setup.config.n_steps,
+            self.buffer.obs_dim(),
+            self.buffer.act_dim(),
+        );
+        let b = &mut self.buffer;
+        for (e, s) in segments.iter().enumerate() {
+            let i = e * n;
+            b.obs[i * od..(i + n) * od].copy_from_slice(&s.obs);
+            b.actions[i * ad..(i + n) * ad].copy_from_slice(&s.actions);
+            b.log_probs[i..i + n].copy_from_slice(&s.log_probs);
+            b.values[i..i + n].copy_from_slice(&s.values);
+            b.rewards[i..i + n].copy_from_slice(&s.rewards);
+            b.terminated[i..i + n].copy_from_slice(&s.terminated);
+            b.truncated[i..i + n].copy_from_slice(&s.truncated);
+            b.terminal_values[i..i + n].copy_from_slice(&s.terminal_values);
+            b.last_values[e] = s.last_value;
+        }
+    }
+
+    fn row(&self, s: &UpdateStats, collect_seconds: f64, update_seconds: f64) -> ProgressRow {
+        let eps: Vec<&EpisodeRecord> = self.recent.iter().collect();
+        let k = eps.len() as f64;
+        let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| {
+            if eps.is_empty() {
+                None
+            } else {
+                Some(eps.iter().map(|e| f(e)).sum::<f64>() / k)
+            }
+        };
+        let mean_return = mean(&|e| e.episode_return);
+        let std_return = mean_return.map(|m| {
+            (eps.iter()
+                .map(|e| (e.episode_return - m).powi(2))
+                .sum::<f64>()
+                / k)
+                .sqrt()
+        });
+        ProgressRow {
+            update: self.counters.updates,
+            rl_steps: self.counters.rl_steps,
+            physics_steps: self.counters.physics_steps,
+            episodes: self.counters.episodes,
+            wall_seconds: self.wall_seconds(),
+            mean_return,
+            std_return,
+            mean_distance_m: mean(&|e| e.distance_m),
+            mean_episode_length: mean(&|e| e.length as f64),
+            pass_rate: mean(&|e| f64::from(u8::from(e.passed))),
+            policy_std: self.policy.mean_std(),
+            policy_loss: s.policy_loss,
+            value_loss: s.value_loss,
+            entropy_loss: s.entropy_loss,
+            approx_kl: s.approx_kl,
+            clip_fraction: s.clip_fraction,
+            explained_variance: Some(s.explained_variance).filter(|v| v.is_finite()),
+            grad_norm: s.grad_norm,
+            collect_seconds,
+            update_seconds,
+        }
+    }
+
+    /// The run's complete state now (at an update boundary).
+    pub fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            backend: self.backend.clone(),
+            seed: self.setup.seed,
+            num_envs: self.setup.num_envs,
+            scene: self.setup.scene.clone(),
+            env_spec: self.setup.env_spec.clone(),
+            config: self.setup.config.clone(),
+            policy: self.policy.to_state(),
+            adam: self.adam.clone(),
+            shuffle_rng: RngState::capture(&self.shuffle_rng),
+            envs: self.env_states.clone(),
+            counters: self.counters,
+            recent_episodes: self.recent.iter().cloned().collect(),
+            history: self.history.clone(),
+            wall_seconds: self.wall_seconds(),
+        }
+    }
+
+    /// The current policy as a policy file.
+    pub fn policy_file(&self) -> PolicyFile {
+        PolicyFile {
+            env_spec: self.setup.env_spec.clone(),
+            trained: TrainingInfo {
+                backend: self.backend.clone(),
+                terrain: self.setup.scene.terrain.name.clone(),
+                seed: self.setup.seed,
+                num_envs: self.setup.num_envs,
+                rl_steps: self.counters.rl_steps,
+                physics_steps: self.counters.physics_steps,
+                updates: self.counters.updates,
+                config: self.setup.config.clone(),
+            },
+            policy: self.policy.to_state(),
+        }
+    }
+
+    /// The policy being trained.
+    pub fn policy(&self) -> &GaussianMlp {
+        &self.policy
+    }
+
+    /// The run's setup.
+    pub fn setup(&self) -> &TrainSetup {
+        &self.setup
+    }
+
+    /// The backend's name.
+    pub fn backend_name(&self) -> &str {
+        &self.backend
+    }
+
+    /// Counters.
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// One row per update so far (including those of earlier sessions).
+    pub fn history(&self) -> &[ProgressRow] {
+        &self.history
+    }
+
+    /// The last update's statistics (of this session).
+    pub fn last_stats(&self) -> Option<&UpdateStats> {
+        self.last_stats.as_ref()
+    }
+
+    /// RL steps per [`iterate`](Self::iterate): `n_steps * num_envs`.
+    pub fn rl_steps_per_update(&self) -> u64 {
+        (self.setup.config.n_steps * self.setup.num_envs) as u64
+    }
+
+    /// Wall-clock time of the run so far, earlier sessions included (s).
+    pub fn wall_seconds(&self) -> f64 {
+        self.wall_before + self.started.elapsed().as_secs_f64()
+    }
+
+    /// Wall-clock time the workers spent collecting in this session, summed over workers (s).
+    pub fn worker_busy_seconds(&self) -> f64 {
+        self.busy_seconds
+    }
+}
