@@ -1,6 +1,8 @@
 //! Errors of the CLI, each with an exit code a script can act on.
 
 use rat_core::error::{BackendError, EnvError, RolloutError, SpecError};
+use rat_policies::error::{CheckpointError, ConfigError, TrainError};
+use std::path::PathBuf;
 use thiserror::Error;
 
 /// A CLI failure.
@@ -54,16 +56,72 @@ pub enum BenchError {
         #[source]
         source: std::io::Error,
     },
+    /// The PPO configuration file is unreadable or invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A checkpoint or policy file is unreadable, corrupt, or belongs to another run.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// Training failed.
+    #[error(transparent)]
+    Train(#[from] TrainError),
+    /// `train` without `--resume` into a directory that already holds a run.
+    #[error(
+        "{dir} already holds a training run ({checkpoint} exists): pass --resume to continue it, or choose another --out"
+    )]
+    RunExists {
+        /// The output directory.
+        dir: PathBuf,
+        /// Its checkpoint.
+        checkpoint: PathBuf,
+    },
+    /// `train --resume` into a directory without a checkpoint.
+    #[error(
+        "nothing to resume: {checkpoint} does not exist; run without --resume to start training in {dir}"
+    )]
+    NothingToResume {
+        /// The output directory.
+        dir: PathBuf,
+        /// The missing checkpoint.
+        checkpoint: PathBuf,
+    },
+    /// The training curve could not be drawn.
+    #[error("cannot draw {path}: {message}")]
+    Plot {
+        /// The SVG file.
+        path: PathBuf,
+        /// The plotting library's message.
+        message: String,
+    },
 }
 
 impl BenchError {
-    /// Process exit code: 2 usage, 3 spec/config/policy, 4 backend unavailable, 5 runtime failure.
+    /// Process exit code: 2 usage, 3 spec/config/policy/checkpoint, 4 backend unavailable, 5 runtime
+    /// failure.
     pub fn exit_code(&self) -> i32 {
         match self {
-            BenchError::UnknownBackend { .. } | BenchError::Argument { .. } => 2,
+            BenchError::UnknownBackend { .. }
+            | BenchError::Argument { .. }
+            | BenchError::RunExists { .. }
+            | BenchError::NothingToResume { .. } => 2,
+            BenchError::Config(_) | BenchError::Checkpoint(_) | BenchError::Plot { .. } => 3,
+            BenchError::Train(t) => match t {
+                TrainError::Config(_)
+                | TrainError::Spec(_)
+                | TrainError::Network(_)
+                | TrainError::Checkpoint(_) => 3,
+                TrainError::Backend {
+                    source:
+                        BackendError::MissingDependency { .. } | BackendError::VersionMismatch { .. },
+                    ..
+                } => 4,
+                _ => 5,
+            },
             BenchError::NotCompiled { .. } => 4,
             BenchError::Spec(_) | BenchError::UnknownPolicy(_) | BenchError::Io { .. } => 3,
-            BenchError::Backend(BackendError::MissingDependency { .. } | BackendError::VersionMismatch { .. }) => 4,
+            BenchError::Backend(
+                BackendError::MissingDependency { .. } | BackendError::VersionMismatch { .. },
+            ) => 4,
             BenchError::Backend(_) | BenchError::Env(_) | BenchError::Rollout(_) => 5,
         }
     }

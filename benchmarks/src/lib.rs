@@ -1,10 +1,12 @@
-//! Library behind the `rat-bench` CLI: backend selection, rollouts and step benchmarks, usable
-//! from tests and other tools.
+//! Library behind the `rat-bench` CLI: backend selection, rollouts, step benchmarks and PPO
+//! training, usable from tests and other tools.
 #![warn(missing_docs)]
 
 pub mod backends;
 pub mod error;
+pub mod plot;
 pub mod run;
+pub mod train;
 
 pub use backends::BackendKind;
 pub use error::BenchError;

@@ -2,15 +2,22 @@
 
 use clap::{Parser, Subcommand};
 #[allow(unused_imports)]
-use rat_bench::run::{bench_step, rollout_report, RolloutReport, StepBenchReport};
-use rat_bench::{with_backend, BackendKind, BenchError};
+use rat_bench::run::{RolloutReport, StepBenchReport, bench_step, rollout_report};
+use rat_bench::train::{TrainOptions, TrainSummary};
+use rat_bench::{BackendKind, BenchError, with_backend, with_backend_factory};
 use rat_core::policy::Policy;
-use rat_core::spec::{EnvSpec, Scene};
-use rat_policies::OpenLoopTrot;
+use rat_core::spec::{ActionSpace, EnvSpec, Scene};
+use rat_policies::checkpoint::PolicyFile;
+use rat_policies::{OpenLoopTrot, PpoConfig, TrainSetup};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "rat-bench", version, about = "Rat-robot locomotion across physics engines")]
+#[command(
+    name = "rat-bench",
+    version,
+    about = "Rat-robot locomotion across physics engines"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -39,6 +46,47 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Train a Gaussian MLP policy with PPO; writes checkpoint.json, policy.json, progress.csv and
+    /// curve.svg into --out.
+    Train {
+        /// Physics backend (rapier, mujoco, pybullet).
+        #[arg(long)]
+        backend: String,
+        /// Terrain (flat, planks, uphill, logs, stairs).
+        #[arg(long)]
+        terrain: String,
+        /// Train until at least this many RL steps (whole updates of n_steps * envs).
+        #[arg(long)]
+        rl_steps: u64,
+        /// Run seed: same seed and same --envs give bit-identical training.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Parallel environments, each on its own worker thread.
+        #[arg(long, default_value_t = 1)]
+        envs: usize,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Action space: hierarchical (the paper's 4 radius ratios per time cluster) or joint (8
+        /// motor signals every physics step).
+        #[arg(long, default_value = "hierarchical")]
+        action_space: ActionSpace,
+        /// PPO configuration file (default: the shipped models/ppo.toml, SB3's defaults).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Continue the run in --out from its checkpoint (same backend, terrain, seed, envs, config).
+        #[arg(long)]
+        resume: bool,
+        /// Write the checkpoint and the other files every N updates (and at the end).
+        #[arg(long, default_value_t = 1)]
+        checkpoint_every: u64,
+        /// Stop after N updates of this session (resume later with --resume).
+        #[arg(long)]
+        max_updates: Option<u64>,
+        /// Print one JSON summary on stdout (the progress bar stays on stderr).
+        #[arg(long)]
+        json: bool,
+    },
     /// Measure raw engine steps/s against env steps/s on one backend and terrain.
     BenchStep {
         /// Physics backend.
@@ -56,25 +104,46 @@ enum Command {
     },
 }
 
-fn policy_from_arg(arg: &str) -> Result<Box<dyn Policy>, BenchError> {
+/// The policy of `--policy` and, for a policy file, the env spec it was trained in.
+fn policy_from_arg(arg: &str) -> Result<(Box<dyn Policy>, Option<EnvSpec>), BenchError> {
     match arg {
-        "trot" => Ok(Box::new(OpenLoopTrot::default())),
+        "trot" => Ok((Box::new(OpenLoopTrot::default()), None)),
+        path if Path::new(path).is_file() => {
+            let file = PolicyFile::load(path)?;
+            Ok((Box::new(file.to_policy()), Some(file.env_spec)))
+        }
         other => Err(BenchError::UnknownPolicy(other.to_string())),
     }
 }
 
 fn print_json<T: serde::Serialize>(v: &T) {
-    println!("{}", serde_json::to_string_pretty(v).expect("reports serialise to JSON"));
+    println!(
+        "{}",
+        serde_json::to_string_pretty(v).expect("reports serialise to JSON")
+    );
 }
 
 fn run(cli: Cli) -> Result<(), BenchError> {
     match cli.command {
-        Command::Rollout { backend, terrain, policy, rl_steps, seed, json } => {
-            let kind = BackendKind::parse_compiled(&backend)?;
+        #[cfg_attr(
+            not(any(feature = "rapier", feature = "mujoco", feature = "pybullet")),
+            allow(unused_variables, unused_mut)
+        )]
+        Command::Rollout {
+            backend,
+            terrain,
+            policy,
+            rl_steps,
+            seed,
+            json,
+        } => {
             let scene = Scene::shipped(&terrain)?;
-            let env_spec = EnvSpec::shipped();
-            let mut p = policy_from_arg(&policy)?;
-            let report: RolloutReport = with_backend!(kind, &scene, |b| rollout_report(b, &scene, &env_spec, &mut p, &policy, seed, rl_steps))?;
+            let (mut p, trained_in) = policy_from_arg(&policy)?;
+            let env_spec = trained_in.unwrap_or_else(EnvSpec::shipped);
+            let kind = BackendKind::parse_compiled(&backend)?;
+            let report: RolloutReport = with_backend!(kind, &scene, |b| rollout_report(
+                b, &scene, &env_spec, &mut p, &policy, seed, rl_steps
+            ))?;
             if json {
                 print_json(&report);
             } else {
@@ -88,21 +157,117 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                     s.sim_seconds,
                     s.mean_speed_mps,
                     s.passed,
-                    s.termination.as_deref().unwrap_or(if s.truncated { "time limit" } else { "running" })
+                    s.termination.as_deref().unwrap_or(if s.truncated {
+                        "time limit"
+                    } else {
+                        "running"
+                    })
                 );
             }
         }
-        Command::BenchStep { backend, terrain, steps, json } => {
+        // Without a backend feature the backend arms of the macros are compiled out, and the values
+        // they would consume look unused.
+        #[cfg_attr(
+            not(any(feature = "rapier", feature = "mujoco", feature = "pybullet")),
+            allow(unused_variables)
+        )]
+        Command::Train {
+            backend,
+            terrain,
+            rl_steps,
+            seed,
+            envs,
+            out,
+            action_space,
+            config,
+            resume,
+            checkpoint_every,
+            max_updates,
+            json,
+        } => {
+            let scene = Scene::shipped(&terrain)?;
+            let mut env_spec = EnvSpec::shipped();
+            env_spec.action_space = action_space;
+            let config = match &config {
+                Some(path) => PpoConfig::load(path)?,
+                None => PpoConfig::shipped(),
+            };
+            if envs == 0 {
+                return Err(BenchError::Argument {
+                    arg: "--envs",
+                    message: "must be at least 1".into(),
+                });
+            }
+            let setup = TrainSetup {
+                scene,
+                env_spec,
+                config,
+                seed,
+                num_envs: envs,
+            };
+            let opts = TrainOptions {
+                rl_steps,
+                out,
+                resume,
+                checkpoint_every,
+                max_updates,
+                progress: true,
+            };
             let kind = BackendKind::parse_compiled(&backend)?;
+            let summary: TrainSummary =
+                with_backend_factory!(kind, |factory| rat_bench::train::train(
+                    setup, factory, &opts
+                ))?;
+            if json {
+                print_json(&summary);
+            } else {
+                println!(
+                    "{} on {} ({}): {} RL steps, {} physics steps in {:.1} s ({:.0} RL steps/s, {:.0} physics steps/s), mean return {}, peak memory {} MB; policy in {}",
+                    summary.backend,
+                    summary.terrain,
+                    summary.action_space,
+                    summary.rl_steps,
+                    summary.physics_steps,
+                    summary.wall_seconds,
+                    summary.rl_steps_per_second,
+                    summary.physics_steps_per_second,
+                    summary
+                        .final_mean_return
+                        .map(|r| format!("{r:.3}"))
+                        .unwrap_or_else(|| "-".into()),
+                    summary
+                        .peak_rss_mb
+                        .map(|m| format!("{m:.0}"))
+                        .unwrap_or_else(|| "?".into()),
+                    summary.files.policy.display()
+                );
+            }
+        }
+        #[cfg_attr(
+            not(any(feature = "rapier", feature = "mujoco", feature = "pybullet")),
+            allow(unused_variables)
+        )]
+        Command::BenchStep {
+            backend,
+            terrain,
+            steps,
+            json,
+        } => {
             let scene = Scene::shipped(&terrain)?;
             let env_spec = EnvSpec::shipped();
-            let report: StepBenchReport = with_backend!(kind, &scene, |b| bench_step(b, &scene, &env_spec, steps))?;
+            let kind = BackendKind::parse_compiled(&backend)?;
+            let report: StepBenchReport =
+                with_backend!(kind, &scene, |b| bench_step(b, &scene, &env_spec, steps))?;
             if json {
                 print_json(&report);
             } else {
                 println!(
                     "{} on {}: raw {:.0} steps/s, env {:.0} steps/s, overhead {:.2} %",
-                    report.backend, report.terrain, report.raw_steps_per_second, report.env_steps_per_second, report.overhead_percent
+                    report.backend,
+                    report.terrain,
+                    report.raw_steps_per_second,
+                    report.env_steps_per_second,
+                    report.overhead_percent
                 );
             }
         }
