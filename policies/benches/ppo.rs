@@ -1,5 +1,5 @@
 //! Criterion benches of the learning hot path: MLP forward, an MLP train step at batch 64, one PPO
-//! minibatch step, a whole PPO update on a filled buffer, and rollout collection with 1 and 2
+//! minibatch step, a whole PPO update on a filled buffer (one and two threads), and rollout collection with 1 and 2
 //! worker threads on the treadmill test backend.
 //!
 //! `cargo bench -p rat-policies --bench ppo` (the `testing` feature is enabled by the crate's
@@ -12,7 +12,7 @@ use rat_policies::adam::{Adam, clip_grad_norm};
 use rat_policies::buffer::RolloutBuffer;
 use rat_policies::config::PpoConfig;
 use rat_policies::mlp::{Activation, Mlp, MlpWorkspace};
-use rat_policies::ppo::{Minibatch, PpoScratch, loss_and_grad, update};
+use rat_policies::ppo::{Minibatch, PpoScratch, UpdateRun, loss_and_grad, update};
 use rat_policies::rng::{STREAM_SHUFFLE, stream};
 use rat_policies::testing::{Treadmill, TreadmillParams};
 use rat_policies::workers::{EnvPool, Start};
@@ -122,26 +122,42 @@ fn ppo_update(c: &mut Criterion) {
     let buffer = filled_buffer(&p0, 2048);
     let mut g = c.benchmark_group("ppo_update");
     g.sample_size(10).measurement_time(Duration::from_secs(10));
-    g.bench_function("2048_transitions_10_epochs_batch64", |b| {
-        b.iter_batched(
-            || {
-                (
-                    p0.clone(),
-                    Adam::new(p0.num_params(), cfg.adam),
-                    stream(0, STREAM_SHUFFLE),
-                    PpoScratch::new(),
+    for shards in [1usize, 2] {
+        g.bench_function(
+            BenchmarkId::new("2048_transitions_10_epochs_batch64_shards", shards),
+            |b| {
+                b.iter_batched(
+                    || {
+                        (
+                            p0.clone(),
+                            Adam::new(p0.num_params(), cfg.adam),
+                            stream(0, STREAM_SHUFFLE),
+                            PpoScratch::new(),
+                        )
+                    },
+                    |(mut p, mut adam, mut rng, mut s)| {
+                        black_box(
+                            update(
+                                &mut p,
+                                &mut adam,
+                                &buffer,
+                                &cfg,
+                                &mut rng,
+                                &mut s,
+                                UpdateRun {
+                                    update_index: 0,
+                                    shards,
+                                },
+                            )
+                            .unwrap()
+                            .loss,
+                        )
+                    },
+                    criterion::BatchSize::LargeInput,
                 )
             },
-            |(mut p, mut adam, mut rng, mut s)| {
-                black_box(
-                    update(&mut p, &mut adam, &buffer, &cfg, &mut rng, &mut s, 0)
-                        .unwrap()
-                        .loss,
-                )
-            },
-            criterion::BatchSize::LargeInput,
-        )
-    });
+        );
+    }
     g.finish();
 }
 

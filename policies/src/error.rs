@@ -21,6 +21,9 @@ pub enum NetworkError {
         /// Actual length.
         got: usize,
     },
+    /// A helper thread of a sharded minibatch stopped (it panicked).
+    #[error("a helper thread of the PPO update failed")]
+    ShardFailed,
     /// An input batch has the wrong number of rows (features).
     #[error("input has {got} features per sample, the network takes {expected}")]
     InputShape {

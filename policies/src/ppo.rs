@@ -96,9 +96,9 @@ pub struct LossParts {
     pub clip_fraction: f64,
 }
 
-/// Reusable buffers of the update.
+/// Scratch space of one shard of a minibatch.
 #[derive(Debug, Clone, Default)]
-pub struct PpoScratch {
+struct ShardScratch {
     actor: MlpWorkspace,
     critic: MlpWorkspace,
     d_mean: DMatrix<f64>,
@@ -106,6 +106,13 @@ pub struct PpoScratch {
     d_log_std: Vec<f64>,
     dm: Vec<f64>,
     ds: Vec<f64>,
+    grad: Vec<f64>,
+}
+
+/// Reusable buffers of the update.
+#[derive(Debug, Clone, Default)]
+pub struct PpoScratch {
+    shards: Vec<ShardScratch>,
     adv: Vec<f64>,
     grad: Vec<f64>,
     minibatch: Minibatch,
@@ -119,8 +126,94 @@ impl PpoScratch {
     }
 }
 
+/// How many shards (threads) the update splits each minibatch into for `num_envs` environments:
+/// `min(num_envs, batch_size / 32)`, at least 1. A pure function of the configuration, so that the
+/// order of every sum, and hence the result, is the same on every run with the same `num_envs`.
+pub fn update_shards(num_envs: usize, batch_size: usize) -> usize {
+    num_envs.min(batch_size / 32).max(1)
+}
+
+/// The loss terms of the transitions `range` of `mb` (sums divided by the minibatch size `m`, no
+/// entropy term), their gradient written into `s.grad`.
+#[allow(clippy::too_many_arguments)]
+fn shard_loss_and_grad(
+    policy: &GaussianMlp,
+    mb: &Minibatch,
+    adv: &[f64],
+    start: usize,
+    len: usize,
+    config: &PpoConfig,
+    s: &mut ShardScratch,
+) -> Result<(LossParts, usize), NetworkError> {
+    let ad = policy.action_dim();
+    let m = mb.len() as f64;
+    s.grad.clear();
+    s.grad.resize(policy.num_params(), 0.0);
+    let params = &policy.params;
+    let obs = mb.obs.columns(start, len);
+    let mean = policy.actor.forward(params, &obs, &mut s.actor)?;
+    let values = policy.critic.forward(params, &obs, &mut s.critic)?;
+    let log_std = policy.log_std();
+    let (low, high) = policy.action_bounds();
+    if s.d_mean.shape() != (ad, len) {
+        s.d_mean = DMatrix::zeros(ad, len);
+        s.d_value = DMatrix::zeros(1, len);
+    }
+    s.d_log_std.clear();
+    s.d_log_std.resize(ad, 0.0);
+    s.dm.resize(ad, 0.0);
+    s.ds.resize(ad, 0.0);
+    let eps = config.clip_range;
+    let mut parts = LossParts::default();
+    let mut clipped = 0usize;
+    let means = mean.as_slice();
+    let acts = &mb.actions.as_slice()[start * ad..(start + len) * ad];
+    for k in 0..len {
+        let i = start + k;
+        let lp = log_prob(
+            &acts[k * ad..(k + 1) * ad],
+            &means[k * ad..(k + 1) * ad],
+            log_std,
+            low,
+            high,
+            Some(&mut s.dm),
+            Some(&mut s.ds),
+        );
+        let log_ratio = lp - mb.old_log_probs[i];
+        let ratio = log_ratio.exp();
+        let a = adv[i];
+        let s1 = ratio * a;
+        let s2 = ratio.clamp(1.0 - eps, 1.0 + eps) * a;
+        parts.policy_loss -= s1.min(s2) / m;
+        // d L_clip / d log pi_i: the unclipped term carries the gradient when it is the minimum.
+        let g = if s1 <= s2 { -a * ratio / m } else { 0.0 };
+        for j in 0..ad {
+            s.d_mean[(j, k)] = g * s.dm[j];
+            s.d_log_std[j] += g * s.ds[j];
+        }
+        clipped += usize::from((ratio - 1.0).abs() > eps);
+        parts.approx_kl += ((ratio - 1.0) - log_ratio) / m;
+        let err = values[(0, k)] - mb.returns[i];
+        parts.value_loss += err * err / m;
+        s.d_value[(0, k)] = config.vf_coef * 2.0 * err / m;
+    }
+    policy
+        .actor
+        .backward(params, &mut s.actor, &s.d_mean, &mut s.grad, None)?;
+    policy
+        .critic
+        .backward(params, &mut s.critic, &s.d_value, &mut s.grad, None)?;
+    for (g, d) in s.grad[policy.log_std_at..policy.log_std_at + ad]
+        .iter_mut()
+        .zip(&s.d_log_std)
+    {
+        *g += d;
+    }
+    Ok((parts, clipped))
+}
+
 /// The loss on `mb` and its gradient with respect to all of `policy`'s parameters, written into
-/// `grad` (overwritten; length [`GaussianMlp::num_params`]).
+/// `grad` (overwritten; length [`GaussianMlp::num_params`]), computed in one thread.
 ///
 /// # Errors
 /// [`NetworkError`] if the minibatch does not fit the policy's dimensions.
@@ -131,6 +224,25 @@ pub fn loss_and_grad(
     scratch: &mut PpoScratch,
     grad: &mut [f64],
 ) -> Result<LossParts, NetworkError> {
+    loss_and_grad_sharded(policy, mb, config, scratch, grad, 1)
+}
+
+/// As [`loss_and_grad`], with the minibatch split into `shards` contiguous parts computed on
+/// `shards` threads (the calling thread and `shards - 1` scoped helpers). The parts' gradients are
+/// added in shard order, so the result depends on `shards` (in the last bits) but never on thread
+/// timing.
+///
+/// # Errors
+/// [`NetworkError`] if the minibatch does not fit the policy's dimensions, or a helper thread
+/// failed.
+pub fn loss_and_grad_sharded(
+    policy: &GaussianMlp,
+    mb: &Minibatch,
+    config: &PpoConfig,
+    scratch: &mut PpoScratch,
+    grad: &mut [f64],
+    shards: usize,
+) -> Result<LossParts, NetworkError> {
     let m = mb.len();
     let ad = policy.action_dim();
     if grad.len() != policy.num_params() {
@@ -139,23 +251,18 @@ pub fn loss_and_grad(
             got: grad.len(),
         });
     }
-    if mb.actions.nrows() != ad || mb.actions.ncols() != m || mb.obs.ncols() != m || m == 0 {
+    if mb.actions.nrows() != ad
+        || mb.actions.ncols() != m
+        || mb.obs.ncols() != m
+        || mb.obs.nrows() != policy.observation_dim()
+        || m == 0
+    {
         return Err(NetworkError::InputShape {
             expected: ad,
             got: mb.actions.nrows(),
         });
     }
-    grad.fill(0.0);
-    let params = &policy.params;
-    let mean = policy
-        .actor
-        .forward(params, &mb.obs.as_view(), &mut scratch.actor)?;
-    let values = policy
-        .critic
-        .forward(params, &mb.obs.as_view(), &mut scratch.critic)?;
-    let log_std = policy.log_std();
-    let (low, high) = policy.action_bounds();
-
+    let shards = shards.clamp(1, m);
     scratch.adv.clear();
     scratch.adv.extend_from_slice(&mb.advantages);
     if config.normalize_advantage && m > 1 {
@@ -166,71 +273,72 @@ pub fn loss_and_grad(
             *a = (*a - mu) / (sd + 1e-8);
         }
     }
-
-    if scratch.d_mean.shape() != (ad, m) {
-        scratch.d_mean = DMatrix::zeros(ad, m);
-        scratch.d_value = DMatrix::zeros(1, m);
+    if scratch.shards.len() < shards {
+        scratch.shards.resize_with(shards, ShardScratch::default);
     }
-    scratch.d_log_std.clear();
-    scratch.d_log_std.resize(ad, 0.0);
-    scratch.dm.resize(ad, 0.0);
-    scratch.ds.resize(ad, 0.0);
-    let (eps, mf) = (config.clip_range, m as f64);
+    let bounds: Vec<(usize, usize)> = (0..shards)
+        .map(|k| (k * m / shards, (k + 1) * m / shards - k * m / shards))
+        .collect();
+    let adv = &scratch.adv;
+    let (first, rest) = scratch.shards.split_at_mut(1);
+    let results: Vec<Result<(LossParts, usize), NetworkError>> = if shards == 1 {
+        vec![shard_loss_and_grad(
+            policy,
+            mb,
+            adv,
+            0,
+            m,
+            config,
+            &mut first[0],
+        )]
+    } else {
+        std::thread::scope(|scope| {
+            let helpers: Vec<_> = rest[..shards - 1]
+                .iter_mut()
+                .zip(&bounds[1..])
+                .map(|(s, &(start, len))| {
+                    scope.spawn(move || shard_loss_and_grad(policy, mb, adv, start, len, config, s))
+                })
+                .collect();
+            let mut out = vec![shard_loss_and_grad(
+                policy,
+                mb,
+                adv,
+                bounds[0].0,
+                bounds[0].1,
+                config,
+                &mut first[0],
+            )];
+            out.extend(
+                helpers
+                    .into_iter()
+                    .map(|h| h.join().unwrap_or(Err(NetworkError::ShardFailed))),
+            );
+            out
+        })
+    };
     let mut parts = LossParts::default();
     let mut clipped = 0usize;
-    let means = mean.as_slice();
-    let acts = mb.actions.as_slice();
-    for i in 0..m {
-        let lp = log_prob(
-            &acts[i * ad..(i + 1) * ad],
-            &means[i * ad..(i + 1) * ad],
-            log_std,
-            low,
-            high,
-            Some(&mut scratch.dm),
-            Some(&mut scratch.ds),
-        );
-        let log_ratio = lp - mb.old_log_probs[i];
-        let ratio = log_ratio.exp();
-        let a = scratch.adv[i];
-        let s1 = ratio * a;
-        let s2 = ratio.clamp(1.0 - eps, 1.0 + eps) * a;
-        parts.policy_loss -= s1.min(s2);
-        // d L_clip / d log pi_i: the unclipped term carries the gradient when it is the minimum.
-        let g = if s1 <= s2 { -a * ratio / mf } else { 0.0 };
-        for j in 0..ad {
-            scratch.d_mean[(j, i)] = g * scratch.dm[j];
-            scratch.d_log_std[j] += g * scratch.ds[j];
+    grad.fill(0.0);
+    for (r, s) in results.into_iter().zip(scratch.shards.iter()) {
+        let (p, c) = r?;
+        parts.policy_loss += p.policy_loss;
+        parts.value_loss += p.value_loss;
+        parts.approx_kl += p.approx_kl;
+        clipped += c;
+        for (g, x) in grad.iter_mut().zip(&s.grad) {
+            *g += x;
         }
-        clipped += usize::from((ratio - 1.0).abs() > eps);
-        parts.approx_kl += (ratio - 1.0) - log_ratio;
-        let err = values[(0, i)] - mb.returns[i];
-        parts.value_loss += err * err;
-        scratch.d_value[(0, i)] = config.vf_coef * 2.0 * err / mf;
     }
-    parts.policy_loss /= mf;
-    parts.value_loss /= mf;
-    parts.approx_kl /= mf;
-    parts.clip_fraction = clipped as f64 / mf;
+    let log_std = policy.log_std();
+    parts.clip_fraction = clipped as f64 / m as f64;
     parts.entropy_loss = -gaussian_entropy(log_std);
     parts.total = parts.policy_loss
         + config.ent_coef * parts.entropy_loss
         + config.vf_coef * parts.value_loss;
-    // d(-H)/d log_std_j = -1.
-    for d in &mut scratch.d_log_std {
-        *d -= config.ent_coef;
-    }
-    policy
-        .actor
-        .backward(params, &mut scratch.actor, &scratch.d_mean, grad, None)?;
-    policy
-        .critic
-        .backward(params, &mut scratch.critic, &scratch.d_value, grad, None)?;
-    for (g, d) in grad[policy.log_std_at..policy.log_std_at + ad]
-        .iter_mut()
-        .zip(&scratch.d_log_std)
-    {
-        *g += d;
+    // d(ent_coef * -H)/d log_std_j = -ent_coef.
+    for g in &mut grad[policy.log_std_at..policy.log_std_at + ad] {
+        *g -= config.ent_coef;
     }
     Ok(parts)
 }
@@ -258,7 +366,17 @@ pub struct UpdateStats {
     pub gradient_steps: u64,
 }
 
-/// One PPO update of `policy` on `buffer` (advantages and returns already computed).
+/// Which update this is and how many threads it uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UpdateRun {
+    /// Update number (0-based), for error messages.
+    pub update_index: u64,
+    /// Threads per minibatch (see [`update_shards`]).
+    pub shards: usize,
+}
+
+/// One PPO update of `policy` on `buffer` (advantages and returns already computed), each
+/// minibatch's gradient computed in `run.shards` threads (see [`update_shards`]).
 ///
 /// # Errors
 /// [`TrainError::NonFinite`] if a loss or gradient becomes NaN or infinite (training diverged);
@@ -270,8 +388,12 @@ pub fn update(
     config: &PpoConfig,
     rng: &mut ChaCha8Rng,
     scratch: &mut PpoScratch,
-    update_index: u64,
+    run: UpdateRun,
 ) -> Result<UpdateStats, TrainError> {
+    let UpdateRun {
+        update_index,
+        shards,
+    } = run;
     let n = buffer.len();
     if n == 0
         || buffer.obs_dim() != policy.observation_dim()
@@ -301,7 +423,7 @@ pub fn update(
             }
             for chunk in indices.chunks(config.batch_size) {
                 mb.gather(buffer, chunk);
-                let parts = loss_and_grad(policy, &mb, config, scratch, &mut grad)?;
+                let parts = loss_and_grad_sharded(policy, &mb, config, scratch, &mut grad, shards)?;
                 if !parts.total.is_finite() {
                     return Err(TrainError::NonFinite {
                         update: update_index,
@@ -383,10 +505,10 @@ mod tests {
             }),
             ..Minibatch::default()
         };
-        let mut s = PpoScratch::new();
+        let mut ws = MlpWorkspace::new();
         let mean = policy
             .actor
-            .forward(&policy.params, &mb.obs.as_view(), &mut s.actor)
+            .forward(&policy.params, &mb.obs.as_view(), &mut ws)
             .unwrap()
             .clone();
         for i in 0..m {
@@ -470,9 +592,10 @@ mod tests {
         let p = policy_with(ActionSpace::Joint, &c);
         let mut mb = minibatch(&p, 8);
         let mut s = PpoScratch::new();
+        let mut ws = MlpWorkspace::new();
         let mean = p
             .actor
-            .forward(&p.params, &mb.obs.as_view(), &mut s.actor)
+            .forward(&p.params, &mb.obs.as_view(), &mut ws)
             .unwrap()
             .clone();
         for i in 0..8 {
@@ -503,7 +626,7 @@ mod tests {
             c.learning_rate = 1e-3;
             c
         };
-        let run = || {
+        let run = |shards: usize| {
             let mut p = policy_with(ActionSpace::Hierarchical, &c);
             let mut b = RolloutBuffer::new(2, 32, 12, 4);
             let mb = minibatch(&p, 64);
@@ -515,14 +638,38 @@ mod tests {
             let mut adam = Adam::new(p.num_params(), c.adam);
             let mut rng = stream(4, crate::rng::STREAM_SHUFFLE);
             let mut s = PpoScratch::new();
-            let first = update(&mut p, &mut adam, &b, &c, &mut rng, &mut s, 0).unwrap();
+            let first = update(
+                &mut p,
+                &mut adam,
+                &b,
+                &c,
+                &mut rng,
+                &mut s,
+                UpdateRun {
+                    update_index: 0,
+                    shards,
+                },
+            )
+            .unwrap();
             let mut last = first;
             for k in 1..5 {
-                last = update(&mut p, &mut adam, &b, &c, &mut rng, &mut s, k).unwrap();
+                last = update(
+                    &mut p,
+                    &mut adam,
+                    &b,
+                    &c,
+                    &mut rng,
+                    &mut s,
+                    UpdateRun {
+                        update_index: k,
+                        shards,
+                    },
+                )
+                .unwrap();
             }
             (first, last, p.params().to_vec())
         };
-        let (first, last, params) = run();
+        let (first, last, params) = run(1);
         assert!(
             last.value_loss < first.value_loss,
             "{} -> {}",
@@ -530,11 +677,46 @@ mod tests {
             last.value_loss
         );
         assert_eq!(first.gradient_steps, 4 * 4);
-        let (_, _, again) = run();
+        let (_, _, again) = run(1);
         assert_eq!(
             params, again,
             "same seed, same data: bit-identical parameters"
         );
+        // Two shards: the same update up to rounding, and bit-identical run to run.
+        let (_, _, two) = run(2);
+        assert_eq!(two, run(2).2);
+        let drift = params
+            .iter()
+            .zip(&two)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(drift < 1e-9, "{drift}");
+    }
+
+    #[test]
+    fn sharded_gradients_equal_the_single_threaded_gradient() {
+        let c = small_config();
+        let p = policy_with(ActionSpace::Hierarchical, &c);
+        let mb = minibatch(&p, 37);
+        let mut s = PpoScratch::new();
+        let mut g1 = vec![0.0; p.num_params()];
+        let one = loss_and_grad(&p, &mb, &c, &mut s, &mut g1).unwrap();
+        for shards in [2, 3, 37, 100] {
+            let mut gk = vec![0.0; p.num_params()];
+            let k = loss_and_grad_sharded(&p, &mb, &c, &mut s, &mut gk, shards).unwrap();
+            assert!((one.total - k.total).abs() < 1e-13, "{shards}");
+            assert_eq!(one.clip_fraction, k.clip_fraction);
+            for (a, b) in g1.iter().zip(&gk) {
+                assert!(
+                    (a - b).abs() < 1e-13 * (1.0 + a.abs()),
+                    "{shards}: {a} vs {b}"
+                );
+            }
+        }
+        assert_eq!(update_shards(2, 64), 2);
+        assert_eq!(update_shards(8, 64), 2);
+        assert_eq!(update_shards(1, 64), 1);
+        assert_eq!(update_shards(4, 16), 1);
     }
 
     #[test]

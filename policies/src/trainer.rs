@@ -11,7 +11,9 @@
 //! Same setup (scene, env spec, config, seed, K) gives bit-identical training: every random draw
 //! comes from a stream derived from the seed ([`rng`](crate::rng)), every reduction runs in a fixed
 //! order (environments in index order, transitions in time order, minibatches in shuffled order),
-//! and the workers only exchange whole segments with the trainer. Results are bit-identical on the
+//! and the workers only exchange whole segments with the trainer. The update splits each
+//! minibatch over [`ppo::update_shards`]`(K, batch_size)` threads and adds their gradients in shard
+//! order, a function of K only. Results are bit-identical on the
 //! same machine and build; `matrixmultiply` picks its SIMD kernel from the CPU, so another CPU may
 //! round differently. A run resumed from a [`Checkpoint`] continues exactly as the uninterrupted run
 //! (the wall-clock columns aside).
@@ -418,6 +420,8 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         self.fill_buffer(&segments);
         let c = &self.setup.config;
         self.buffer.compute_gae(c.gamma, c.gae_lambda);
+        // The workers idle during the update: its minibatches are split over as many threads.
+        let shards = ppo::update_shards(self.setup.num_envs, c.batch_size);
         let stats = ppo::update(
             &mut self.policy,
             &mut self.adam,
@@ -425,7 +429,10 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
             c,
             &mut self.shuffle_rng,
             &mut self.scratch,
-            self.counters.updates,
+            ppo::UpdateRun {
+                update_index: self.counters.updates,
+                shards,
+            },
         )?;
         let raw: Vec<f64> = segments
             .iter()
