@@ -4,6 +4,14 @@
 //!
 //! `cargo bench -p rat-policies --bench ppo` (the `testing` feature is enabled by the crate's
 //! dev-dependencies).
+//!
+//! The single-threaded benches (`mlp_*`, `ppo_minibatch_step`, `ppo_update/..._shards/1`) measure
+//! the **CPU time of the benchmarking thread** (`CLOCK_THREAD_CPUTIME_ID`), so their figures hold on
+//! a machine shared with other work. The multi-threaded ones (`ppo_update/..._shards/2`,
+//! `collect_*`, `parallel_control`) measure wall time: their speedup needs idle cores, and
+//! `parallel_control` (two threads of pure arithmetic) shows how much parallelism the machine
+//! offered during the run, to compare `collect_*/workers/2` against.
+use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rat_core::nalgebra::DMatrix;
 use rat_core::spec::{ActionSpace, EnvSpec, Scene};
@@ -20,11 +28,92 @@ use std::hint::black_box;
 use std::sync::Arc;
 use std::time::Duration;
 
+/// CPU time of the calling thread (ns).
+fn thread_cpu_ns() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant of the platform.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    ts.tv_sec as f64 * 1e9 + ts.tv_nsec as f64
+}
+
+/// Criterion measurement of the benchmarking thread's CPU time.
+struct ThreadCpu;
+
+struct NsFormatter;
+
+impl ValueFormatter for NsFormatter {
+    fn scale_values(&self, typical: f64, values: &mut [f64]) -> &'static str {
+        let (div, unit) = if typical < 1e3 {
+            (1.0, "ns")
+        } else if typical < 1e6 {
+            (1e3, "µs (CPU)")
+        } else if typical < 1e9 {
+            (1e6, "ms (CPU)")
+        } else {
+            (1e9, "s (CPU)")
+        };
+        for v in values.iter_mut() {
+            *v /= div;
+        }
+        unit
+    }
+
+    fn scale_throughputs(
+        &self,
+        _typical: f64,
+        throughput: &Throughput,
+        values: &mut [f64],
+    ) -> &'static str {
+        let n = match throughput {
+            Throughput::Elements(n)
+            | Throughput::Bytes(n)
+            | Throughput::BytesDecimal(n)
+            | Throughput::Bits(n) => *n as f64,
+            Throughput::ElementsAndBytes { elements, .. } => *elements as f64,
+        };
+        for v in values.iter_mut() {
+            *v = n * 1e9 / *v;
+        }
+        "elem/s (CPU)"
+    }
+
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+
+impl Measurement for ThreadCpu {
+    type Intermediate = f64;
+    type Value = f64;
+    fn start(&self) -> f64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, start: f64) -> f64 {
+        thread_cpu_ns() - start
+    }
+    fn add(&self, a: &f64, b: &f64) -> f64 {
+        a + b
+    }
+    fn zero(&self) -> f64 {
+        0.0
+    }
+    fn to_f64(&self, v: &f64) -> f64 {
+        *v
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &NsFormatter
+    }
+}
+
 fn inputs(rows: usize, cols: usize) -> DMatrix<f64> {
     DMatrix::from_fn(rows, cols, |i, j| ((i * 31 + j * 7) as f64 * 0.013).sin())
 }
 
-fn mlp_forward(c: &mut Criterion) {
+fn mlp_forward(c: &mut Criterion<ThreadCpu>) {
     let mlp = Mlp::new(&[12, 64, 64, 4], Activation::Tanh, 0).unwrap();
     let mut g = c.benchmark_group("mlp_forward_12-64-64-4");
     for batch in [1usize, 64] {
@@ -38,7 +127,7 @@ fn mlp_forward(c: &mut Criterion) {
 }
 
 /// Forward, mean-squared-error gradient, backward, Adam: one supervised train step.
-fn mlp_train_step(c: &mut Criterion) {
+fn mlp_train_step(c: &mut Criterion<ThreadCpu>) {
     let mut mlp = Mlp::new(&[12, 64, 64, 4], Activation::Tanh, 0).unwrap();
     let x = inputs(12, 64);
     let target = inputs(4, 64);
@@ -98,7 +187,7 @@ fn filled_buffer(p: &GaussianMlp, n_steps: usize) -> RolloutBuffer {
 
 /// One PPO gradient step on a minibatch of 64: loss and gradient of the mean network, log-std and
 /// value network, gradient-norm clipping, Adam.
-fn ppo_minibatch_step(c: &mut Criterion) {
+fn ppo_minibatch_step(c: &mut Criterion<ThreadCpu>) {
     let (mut p, cfg) = policy();
     let buffer = filled_buffer(&p, 256);
     let mut mb = Minibatch::default();
@@ -117,46 +206,77 @@ fn ppo_minibatch_step(c: &mut Criterion) {
 }
 
 /// A whole PPO update at SB3's defaults: 2048 transitions, 10 epochs of 32 minibatches of 64.
-fn ppo_update(c: &mut Criterion) {
+fn ppo_update_with(c: &mut Criterion<impl Measurement + 'static>, shards: usize) {
     let (p0, cfg) = policy();
     let buffer = filled_buffer(&p0, 2048);
     let mut g = c.benchmark_group("ppo_update");
     g.sample_size(10).measurement_time(Duration::from_secs(10));
-    for shards in [1usize, 2] {
-        g.bench_function(
-            BenchmarkId::new("2048_transitions_10_epochs_batch64_shards", shards),
-            |b| {
-                b.iter_batched(
-                    || {
-                        (
-                            p0.clone(),
-                            Adam::new(p0.num_params(), cfg.adam),
-                            stream(0, STREAM_SHUFFLE),
-                            PpoScratch::new(),
+    g.bench_function(
+        BenchmarkId::new("2048_transitions_10_epochs_batch64_shards", shards),
+        |b| {
+            b.iter_batched(
+                || {
+                    (
+                        p0.clone(),
+                        Adam::new(p0.num_params(), cfg.adam),
+                        stream(0, STREAM_SHUFFLE),
+                        PpoScratch::new(),
+                    )
+                },
+                |(mut p, mut adam, mut rng, mut s)| {
+                    black_box(
+                        update(
+                            &mut p,
+                            &mut adam,
+                            &buffer,
+                            &cfg,
+                            &mut rng,
+                            &mut s,
+                            UpdateRun {
+                                update_index: 0,
+                                shards,
+                            },
                         )
-                    },
-                    |(mut p, mut adam, mut rng, mut s)| {
-                        black_box(
-                            update(
-                                &mut p,
-                                &mut adam,
-                                &buffer,
-                                &cfg,
-                                &mut rng,
-                                &mut s,
-                                UpdateRun {
-                                    update_index: 0,
-                                    shards,
-                                },
-                            )
-                            .unwrap()
-                            .loss,
-                        )
-                    },
-                    criterion::BatchSize::LargeInput,
-                )
-            },
-        );
+                        .unwrap()
+                        .loss,
+                    )
+                },
+                criterion::BatchSize::LargeInput,
+            )
+        },
+    );
+    g.finish();
+}
+
+/// A whole PPO update at SB3's defaults (2048 transitions, 10 epochs of 32 minibatches of 64) in
+/// one thread (CPU time).
+fn ppo_update(c: &mut Criterion<ThreadCpu>) {
+    ppo_update_with(c, 1);
+}
+
+/// The same update with each minibatch split over two threads (wall time).
+fn ppo_update_two_threads(c: &mut Criterion) {
+    ppo_update_with(c, 2);
+}
+
+/// Two threads of pure arithmetic against one: the parallelism the machine offers right now.
+fn parallel_control(c: &mut Criterion) {
+    fn spin(n: u64) -> f64 {
+        (0..n).map(|i| (i as f64 * 1e-7).sin()).sum()
+    }
+    let n = 2_000_000;
+    let mut g = c.benchmark_group("parallel_control");
+    g.sample_size(10);
+    for threads in [1u64, 2] {
+        g.throughput(Throughput::Elements(n * threads));
+        g.bench_function(BenchmarkId::new("threads", threads), |b| {
+            b.iter(|| {
+                let h: Vec<_> = (0..threads)
+                    .map(|_| std::thread::spawn(move || spin(n)))
+                    .collect();
+                black_box(h.into_iter().map(|h| h.join().unwrap()).sum::<f64>())
+            })
+        });
     }
     g.finish();
 }
@@ -196,12 +316,10 @@ fn collect(c: &mut Criterion) {
     }
 }
 
-criterion_group!(
-    benches,
-    mlp_forward,
-    mlp_train_step,
-    ppo_minibatch_step,
-    ppo_update,
-    collect
-);
-criterion_main!(benches);
+criterion_group! {
+    name = cpu_time;
+    config = Criterion::default().with_measurement(ThreadCpu);
+    targets = mlp_forward, mlp_train_step, ppo_minibatch_step, ppo_update
+}
+criterion_group!(wall_time, ppo_update_two_threads, parallel_control, collect);
+criterion_main!(cpu_time, wall_time);
