@@ -202,12 +202,18 @@ impl PpoConfig {
     /// The fields of `self` that differ from `other`, as `(name, self value, other value)`, for
     /// error messages.
     pub fn differences(&self, other: &PpoConfig) -> Vec<(String, String, String)> {
-        let a = toml::Table::try_from(self).unwrap_or_default();
-        let b = toml::Table::try_from(other).unwrap_or_default();
-        let mut out = vec![];
-        diff_tables("", &a, &b, &mut out);
-        out
+        differences(self, other)
     }
+}
+
+/// The fields of two serialisable values that differ, as `(dotted name, value in a, value in b)`,
+/// compared through their TOML form (empty if either cannot be expressed in TOML).
+pub fn differences<T: Serialize>(a: &T, b: &T) -> Vec<(String, String, String)> {
+    let a = toml::Table::try_from(a).unwrap_or_default();
+    let b = toml::Table::try_from(b).unwrap_or_default();
+    let mut out = vec![];
+    diff_tables("", &a, &b, &mut out);
+    out
 }
 
 fn diff_tables(

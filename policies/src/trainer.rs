@@ -36,7 +36,7 @@
 use crate::adam::Adam;
 use crate::buffer::RolloutBuffer;
 use crate::checkpoint::{Checkpoint, PolicyFile, TrainingInfo};
-use crate::config::PpoConfig;
+use crate::config::{PpoConfig, differences};
 use crate::error::{CheckpointError, TrainError};
 use crate::gaussian::GaussianMlp;
 use crate::ppo::{self, PpoScratch, UpdateStats};
@@ -305,11 +305,23 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         if let Some((field, a, b)) = ck.config.differences(&setup.config).into_iter().next() {
             return Err(mismatch(&format!("config.{field}"), a, b));
         }
+        let first_difference =
+            |prefix: &str, d: Vec<(String, String, String)>, fallback: &str| match d
+                .into_iter()
+                .next()
+            {
+                Some((field, a, b)) => mismatch(&format!("{prefix}.{field}"), a, b),
+                None => mismatch(
+                    prefix,
+                    format!("the checkpoint's {fallback}"),
+                    format!("a different {fallback}"),
+                ),
+            };
         if ck.env_spec != setup.env_spec {
-            return Err(mismatch(
+            return Err(first_difference(
                 "env_spec",
-                "the checkpoint's env spec".into(),
-                "a different env spec".into(),
+                differences(&ck.env_spec, &setup.env_spec),
+                "env spec",
             ));
         }
         if ck.scene.terrain.name != setup.scene.terrain.name {
@@ -320,10 +332,10 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
             ));
         }
         if ck.scene != setup.scene {
-            return Err(mismatch(
+            return Err(first_difference(
                 "scene",
-                format!("the checkpoint's `{}` scene", ck.scene.terrain.name),
-                "a different robot or terrain spec".into(),
+                differences(&ck.scene, &setup.scene),
+                "scene",
             ));
         }
         let policy = GaussianMlp::from_state(ck.policy).map_err(|e| {

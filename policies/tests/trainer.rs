@@ -304,7 +304,7 @@ fn mismatched_resumes_are_typed_errors() {
             },
             Treadmill::build
         )),
-        "env_spec"
+        "env_spec.episode.max_rl_steps"
     );
     assert_eq!(
         field(Trainer::resume(
