@@ -20,6 +20,7 @@
 pub use nalgebra;
 
 pub mod backend;
+pub mod canonical;
 pub mod cluster;
 pub mod env;
 pub mod error;
