@@ -1,6 +1,6 @@
 //! Criterion benches of the engine-free hot path: mapping + IK for 4 legs, the cluster filter, and
 //! the env step overhead on a backend that does no physics.
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
 use rat_core::cluster::{ClusterFilter, IncrementalMean};
 use rat_core::env::Env;
@@ -56,14 +56,20 @@ fn mapping(c: &mut Criterion) {
     c.bench_function("mapping_ik_4_legs", |b| {
         b.iter(|| {
             k = k.wrapping_add(1);
-            black_box(mapper.map(black_box(k), black_box([0.9, 1.0, 0.8, 0.95])).unwrap())
+            black_box(
+                mapper
+                    .map(black_box(k), black_box([0.9, 1.0, 0.8, 0.95]))
+                    .unwrap(),
+            )
         })
     });
 }
 
 fn filter(c: &mut Criterion) {
     let mut f = IncrementalMean::default();
-    let samples: Vec<Vector3<f64>> = (0..47).map(|i| Vector3::new(i as f64, 0.5, -0.1 * i as f64)).collect();
+    let samples: Vec<Vector3<f64>> = (0..47)
+        .map(|i| Vector3::new(i as f64, 0.5, -0.1 * i as f64))
+        .collect();
     c.bench_function("filter_47_samples", |b| {
         b.iter(|| {
             f.reset();
@@ -81,9 +87,16 @@ fn env_step(c: &mut Criterion) {
     frame.imu_velocity_body = Vector3::new(0.15, 0.0, 0.0);
     let mut spec = EnvSpec::shipped();
     spec.episode.max_rl_steps = u32::MAX;
-    let mut env = Env::new(Null { t: 0.0, frame }, &Scene::shipped("flat").unwrap(), &spec).unwrap();
+    let mut env = Env::new(
+        Null { t: 0.0, frame },
+        &Scene::shipped("flat").unwrap(),
+        &spec,
+    )
+    .unwrap();
     env.reset(0).unwrap();
-    c.bench_function("env_step_null_backend_47_physics_steps", |b| b.iter(|| black_box(env.step(black_box(&[1.0; 4])).unwrap().reward)));
+    c.bench_function("env_step_null_backend_47_physics_steps", |b| {
+        b.iter(|| black_box(env.step(black_box(&[1.0; 4])).unwrap().reward))
+    });
 }
 
 criterion_group!(benches, mapping, filter, env_step);

@@ -18,7 +18,11 @@ pub enum BackendKind {
 
 impl BackendKind {
     /// Every known backend.
-    pub const ALL: [BackendKind; 3] = [BackendKind::Mujoco, BackendKind::Rapier, BackendKind::Pybullet];
+    pub const ALL: [BackendKind; 3] = [
+        BackendKind::Mujoco,
+        BackendKind::Rapier,
+        BackendKind::Pybullet,
+    ];
 
     /// Lower-case name.
     pub fn name(self) -> &'static str {
@@ -44,7 +48,10 @@ impl BackendKind {
     }
 
     fn compiled_names() -> Vec<String> {
-        Self::compiled().iter().map(|k| k.name().to_string()).collect()
+        Self::compiled()
+            .iter()
+            .map(|k| k.name().to_string())
+            .collect()
     }
 
     /// Parses a name and checks the backend is compiled in.
@@ -56,7 +63,10 @@ impl BackendKind {
         if kind.is_compiled() {
             Ok(kind)
         } else {
-            Err(BenchError::NotCompiled { name: kind.name().into(), compiled: Self::compiled_names() })
+            Err(BenchError::NotCompiled {
+                name: kind.name().into(),
+                compiled: Self::compiled_names(),
+            })
         }
     }
 
@@ -68,7 +78,9 @@ impl BackendKind {
         if list == "all" {
             return Ok(Self::compiled());
         }
-        list.split(',').map(|s| Self::parse_compiled(s.trim())).collect()
+        list.split(',')
+            .map(|s| Self::parse_compiled(s.trim()))
+            .collect()
     }
 }
 
@@ -79,7 +91,10 @@ impl FromStr for BackendKind {
             "rapier" => Ok(BackendKind::Rapier),
             "mujoco" => Ok(BackendKind::Mujoco),
             "pybullet" => Ok(BackendKind::Pybullet),
-            _ => Err(BenchError::UnknownBackend { name: s.to_string(), compiled: Self::compiled_names() }),
+            _ => Err(BenchError::UnknownBackend {
+                name: s.to_string(),
+                compiled: Self::compiled_names(),
+            }),
         }
     }
 }
@@ -116,7 +131,10 @@ macro_rules! with_backend {
             #[allow(unreachable_patterns)]
             other => Err($crate::BenchError::NotCompiled {
                 name: other.name().to_string(),
-                compiled: $crate::BackendKind::compiled().iter().map(|k| k.name().to_string()).collect(),
+                compiled: $crate::BackendKind::compiled()
+                    .iter()
+                    .map(|k| k.name().to_string())
+                    .collect(),
             }),
         };
         out

@@ -63,7 +63,9 @@ impl BenchError {
             BenchError::UnknownBackend { .. } | BenchError::Argument { .. } => 2,
             BenchError::NotCompiled { .. } => 4,
             BenchError::Spec(_) | BenchError::UnknownPolicy(_) | BenchError::Io { .. } => 3,
-            BenchError::Backend(BackendError::MissingDependency { .. } | BackendError::VersionMismatch { .. }) => 4,
+            BenchError::Backend(
+                BackendError::MissingDependency { .. } | BackendError::VersionMismatch { .. },
+            ) => 4,
             BenchError::Backend(_) | BenchError::Env(_) | BenchError::Rollout(_) => 5,
         }
     }

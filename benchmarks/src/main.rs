@@ -2,15 +2,19 @@
 
 use clap::{Parser, Subcommand};
 #[allow(unused_imports)]
-use rat_bench::run::{bench_step, rollout_report, RolloutReport, StepBenchReport};
-use rat_bench::{with_backend, BackendKind, BenchError};
+use rat_bench::run::{RolloutReport, StepBenchReport, bench_step, rollout_report};
+use rat_bench::{BackendKind, BenchError, with_backend};
 use rat_core::policy::Policy;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_policies::OpenLoopTrot;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "rat-bench", version, about = "Rat-robot locomotion across physics engines")]
+#[command(
+    name = "rat-bench",
+    version,
+    about = "Rat-robot locomotion across physics engines"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -76,17 +80,29 @@ fn policy_from_arg(arg: &str) -> Result<Box<dyn Policy>, BenchError> {
 }
 
 fn print_json<T: serde::Serialize>(v: &T) {
-    println!("{}", serde_json::to_string_pretty(v).expect("reports serialise to JSON"));
+    println!(
+        "{}",
+        serde_json::to_string_pretty(v).expect("reports serialise to JSON")
+    );
 }
 
 fn run(cli: Cli) -> Result<(), BenchError> {
     match cli.command {
-        Command::Rollout { backend, terrain, policy, rl_steps, seed, json } => {
+        Command::Rollout {
+            backend,
+            terrain,
+            policy,
+            rl_steps,
+            seed,
+            json,
+        } => {
             let kind = BackendKind::parse_compiled(&backend)?;
             let scene = Scene::shipped(&terrain)?;
             let env_spec = EnvSpec::shipped();
             let mut p = policy_from_arg(&policy)?;
-            let report: RolloutReport = with_backend!(kind, &scene, |b| rollout_report(b, &scene, &env_spec, &mut p, &policy, seed, rl_steps))?;
+            let report: RolloutReport = with_backend!(kind, &scene, |b| rollout_report(
+                b, &scene, &env_spec, &mut p, &policy, seed, rl_steps
+            ))?;
             if json {
                 print_json(&report);
             } else {
@@ -100,14 +116,25 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                     s.sim_seconds,
                     s.mean_speed_mps,
                     s.passed,
-                    s.termination.as_deref().unwrap_or(if s.truncated { "time limit" } else { "running" })
+                    s.termination.as_deref().unwrap_or(if s.truncated {
+                        "time limit"
+                    } else {
+                        "running"
+                    })
                 );
             }
         }
-        Command::Report { backends, rl_steps, json } => {
+        Command::Report {
+            backends,
+            rl_steps,
+            json,
+        } => {
             let kinds = BackendKind::parse_list(&backends)?;
             if kinds.is_empty() {
-                return Err(BenchError::NotCompiled { name: "rapier".into(), compiled: vec![] });
+                return Err(BenchError::NotCompiled {
+                    name: "rapier".into(),
+                    compiled: vec![],
+                });
             }
             let rows = rat_bench::report::trot_table(&kinds, rl_steps)?;
             if json {
@@ -116,17 +143,27 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                 print!("{}", rat_bench::report::markdown_table(&rows));
             }
         }
-        Command::BenchStep { backend, terrain, steps, json } => {
+        Command::BenchStep {
+            backend,
+            terrain,
+            steps,
+            json,
+        } => {
             let kind = BackendKind::parse_compiled(&backend)?;
             let scene = Scene::shipped(&terrain)?;
             let env_spec = EnvSpec::shipped();
-            let report: StepBenchReport = with_backend!(kind, &scene, |b| bench_step(b, &scene, &env_spec, steps))?;
+            let report: StepBenchReport =
+                with_backend!(kind, &scene, |b| bench_step(b, &scene, &env_spec, steps))?;
             if json {
                 print_json(&report);
             } else {
                 println!(
                     "{} on {}: raw {:.0} steps/s, env {:.0} steps/s, overhead {:.2} %",
-                    report.backend, report.terrain, report.raw_steps_per_second, report.env_steps_per_second, report.overhead_percent
+                    report.backend,
+                    report.terrain,
+                    report.raw_steps_per_second,
+                    report.env_steps_per_second,
+                    report.overhead_percent
                 );
             }
         }

@@ -2,7 +2,7 @@
 
 use crate::backends::BackendKind;
 use crate::error::BenchError;
-use crate::run::{rollout_report, RolloutReport};
+use crate::run::{RolloutReport, rollout_report};
 use crate::with_backend;
 use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
 use rat_policies::OpenLoopTrot;
@@ -11,15 +11,25 @@ use rat_policies::OpenLoopTrot;
 ///
 /// # Errors
 /// [`BenchError`] when a backend cannot be built or a rollout fails.
-pub fn trot_table(backends: &[BackendKind], rl_steps: u64) -> Result<Vec<RolloutReport>, BenchError> {
+pub fn trot_table(
+    backends: &[BackendKind],
+    rl_steps: u64,
+) -> Result<Vec<RolloutReport>, BenchError> {
     let env_spec = EnvSpec::shipped();
     let mut out = vec![];
     for &kind in backends {
         for name in TerrainSpec::NAMES {
             let scene = Scene::shipped(name)?;
             let mut policy = OpenLoopTrot::default();
-            let r: RolloutReport =
-                with_backend!(kind, &scene, |b| rollout_report(b, &scene, &env_spec, &mut policy, "trot", 0, rl_steps))?;
+            let r: RolloutReport = with_backend!(kind, &scene, |b| rollout_report(
+                b,
+                &scene,
+                &env_spec,
+                &mut policy,
+                "trot",
+                0,
+                rl_steps
+            ))?;
             out.push(r);
         }
     }
@@ -33,10 +43,23 @@ pub fn markdown_table(rows: &[RolloutReport]) -> String {
     );
     for r in rows {
         let m = &r.summary;
-        let ended = m.termination.clone().unwrap_or_else(|| if m.truncated { "time limit".into() } else { "-".into() });
+        let ended = m.termination.clone().unwrap_or_else(|| {
+            if m.truncated {
+                "time limit".into()
+            } else {
+                "-".into()
+            }
+        });
         s.push_str(&format!(
             "| {} | {} | {} | {:.3} | {:.3} | {} | {} | {:.2} |\n",
-            r.backend, r.terrain, r.policy, m.distance_m, m.mean_speed_mps, m.passed, ended, r.wall_seconds
+            r.backend,
+            r.terrain,
+            r.policy,
+            m.distance_m,
+            m.mean_speed_mps,
+            m.passed,
+            ended,
+            r.wall_seconds
         ));
     }
     s

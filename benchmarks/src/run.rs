@@ -4,7 +4,7 @@ use crate::error::BenchError;
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
 use rat_core::policy::Policy;
-use rat_core::rollout::{rollout, RolloutSummary};
+use rat_core::rollout::{RolloutSummary, rollout};
 use rat_core::spec::{EnvSpec, Scene};
 use serde::Serialize;
 use std::time::Instant;

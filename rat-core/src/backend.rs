@@ -59,7 +59,11 @@ impl SensorFrame {
 
     /// The first non-finite quantity, if any, as a divergence reason.
     pub fn non_finite(&self) -> Option<DivergenceReason> {
-        let bad = |name: &str| Some(DivergenceReason::NonFinite { quantity: name.to_string() });
+        let bad = |name: &str| {
+            Some(DivergenceReason::NonFinite {
+                quantity: name.to_string(),
+            })
+        };
         if !self.imu_velocity_body.iter().all(|v| v.is_finite()) {
             return bad("imu_velocity");
         }
@@ -216,7 +220,9 @@ mod tests {
         f.joint_velocities[3] = f64::NAN;
         assert_eq!(
             f.non_finite(),
-            Some(DivergenceReason::NonFinite { quantity: "joint_velocities".into() })
+            Some(DivergenceReason::NonFinite {
+                quantity: "joint_velocities".into()
+            })
         );
     }
 

@@ -19,7 +19,7 @@
 use crate::backend::{PhysicsBackend, SensorFrame};
 use crate::env::Env;
 use crate::error::BackendError;
-use crate::leg::{joint_index, JointKind, Leg};
+use crate::leg::{JointKind, Leg, joint_index};
 use crate::spec::{EnvSpec, Scene};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -38,7 +38,11 @@ pub struct FreeFallSpec {
 
 impl Default for FreeFallSpec {
     fn default() -> Self {
-        FreeFallSpec { mass_kg: 0.338, half_extents_m: [0.048, 0.0115, 0.025], height_m: 10.0 }
+        FreeFallSpec {
+            mass_kg: 0.338,
+            half_extents_m: [0.048, 0.0115, 0.025],
+            height_m: 10.0,
+        }
     }
 }
 
@@ -61,7 +65,13 @@ pub struct PendulumSpec {
 
 impl Default for PendulumSpec {
     fn default() -> Self {
-        PendulumSpec { mass_kg: 0.1, bob_radius_m: 0.02, length_m: 0.5, initial_angle_rad: 1.0, pivot_height_m: 2.0 }
+        PendulumSpec {
+            mass_kg: 0.1,
+            bob_radius_m: 0.02,
+            length_m: 0.5,
+            initial_angle_rad: 1.0,
+            pivot_height_m: 2.0,
+        }
     }
 }
 
@@ -84,7 +94,13 @@ pub struct SlidingBoxSpec {
 
 impl Default for SlidingBoxSpec {
     fn default() -> Self {
-        SlidingBoxSpec { mass_kg: 1.0, half_extents_m: [0.05, 0.05, 0.01], slope_deg: 10.0, friction: 0.5, initial_speed_mps: 1.0 }
+        SlidingBoxSpec {
+            mass_kg: 1.0,
+            half_extents_m: [0.05, 0.05, 0.01],
+            slope_deg: 10.0,
+            friction: 0.5,
+            initial_speed_mps: 1.0,
+        }
     }
 }
 
@@ -126,7 +142,12 @@ pub trait CanonicalBackend {
     ///
     /// # Errors
     /// [`BackendError`] if the engine cannot build or step the scene.
-    fn simulate(scene: &CanonicalScene, gravity_mps2: f64, timestep_s: f64, duration_s: f64) -> Result<Vec<BodySample>, BackendError>;
+    fn simulate(
+        scene: &CanonicalScene,
+        gravity_mps2: f64,
+        timestep_s: f64,
+        duration_s: f64,
+    ) -> Result<Vec<BodySample>, BackendError>;
 }
 
 impl SlidingBoxSpec {
@@ -161,7 +182,8 @@ impl SlidingBoxSpec {
 
     /// Analytic stopping distance `v0^2 / (2 a)` (m).
     pub fn stopping_distance_m(&self, g: f64) -> Option<f64> {
-        self.deceleration(g).map(|a| self.initial_speed_mps.powi(2) / (2.0 * a))
+        self.deceleration(g)
+            .map(|a| self.initial_speed_mps.powi(2) / (2.0 * a))
     }
 }
 
@@ -187,13 +209,18 @@ impl PendulumSpec {
     /// Total mechanical energy of a sample with the hinge as height reference (J).
     pub fn energy(&self, s: &BodySample, g: f64) -> f64 {
         let omega = s.angular_velocity.y;
-        0.5 * self.inertia() * omega * omega + self.mass_kg * g * (s.position.z - self.pivot_height_m)
+        0.5 * self.inertia() * omega * omega
+            + self.mass_kg * g * (s.position.z - self.pivot_height_m)
     }
 
     /// Initial bob centre (m).
     pub fn initial_position(&self) -> Vector3<f64> {
         let t = self.initial_angle_rad;
-        Vector3::new(-self.length_m * t.sin(), 0.0, self.pivot_height_m - self.length_m * t.cos())
+        Vector3::new(
+            -self.length_m * t.sin(),
+            0.0,
+            self.pivot_height_m - self.length_m * t.cos(),
+        )
     }
 }
 
@@ -226,19 +253,43 @@ pub struct SceneComparison {
     pub relative_error: f64,
 }
 
-fn comparison(scene: &'static str, quantity: &str, analytic: f64, measured: f64) -> SceneComparison {
-    SceneComparison { scene, quantity: quantity.to_string(), analytic, measured, relative_error: (measured - analytic) / analytic }
+fn comparison(
+    scene: &'static str,
+    quantity: &str,
+    analytic: f64,
+    measured: f64,
+) -> SceneComparison {
+    SceneComparison {
+        scene,
+        quantity: quantity.to_string(),
+        analytic,
+        measured,
+        relative_error: (measured - analytic) / analytic,
+    }
 }
 
 /// Free fall: the drop after the trajectory's duration against `g t^2 / 2`.
-pub fn compare_free_fall(spec: &FreeFallSpec, g: f64, traj: &[BodySample]) -> Option<SceneComparison> {
+pub fn compare_free_fall(
+    spec: &FreeFallSpec,
+    g: f64,
+    traj: &[BodySample],
+) -> Option<SceneComparison> {
     let last = traj.last()?;
-    Some(comparison("free_fall", &format!("drop after {:.3} s (m)", last.t), 0.5 * g * last.t * last.t, spec.height_m - last.position.z))
+    Some(comparison(
+        "free_fall",
+        &format!("drop after {:.3} s (m)", last.t),
+        0.5 * g * last.t * last.t,
+        spec.height_m - last.position.z,
+    ))
 }
 
 /// Pendulum: the mean period over the whole trajectory, from successive downward zero crossings
 /// of the angle (interpolated), against the exact period.
-pub fn compare_pendulum_period(spec: &PendulumSpec, g: f64, traj: &[BodySample]) -> Option<SceneComparison> {
+pub fn compare_pendulum_period(
+    spec: &PendulumSpec,
+    g: f64,
+    traj: &[BodySample],
+) -> Option<SceneComparison> {
     let mut crossings = vec![];
     for w in traj.windows(2) {
         let (a0, a1) = (spec.angle_of(&w[0].position), spec.angle_of(&w[1].position));
@@ -251,7 +302,12 @@ pub fn compare_pendulum_period(spec: &PendulumSpec, g: f64, traj: &[BodySample])
         return None;
     }
     let period = (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
-    Some(comparison("pendulum", "period (s)", spec.period_s(g), period))
+    Some(comparison(
+        "pendulum",
+        "period (s)",
+        spec.period_s(g),
+        period,
+    ))
 }
 
 /// Pendulum energy drift: largest `|E(t) - E(0)|` over the trajectory, relative to `m g L` (the
@@ -259,17 +315,31 @@ pub fn compare_pendulum_period(spec: &PendulumSpec, g: f64, traj: &[BodySample])
 pub fn pendulum_energy_drift(spec: &PendulumSpec, g: f64, traj: &[BodySample]) -> Option<f64> {
     let e0 = spec.energy(traj.first()?, g);
     let scale = spec.mass_kg * g * spec.length_m;
-    Some(traj.iter().map(|s| (spec.energy(s, g) - e0).abs()).fold(0.0, f64::max) / scale)
+    Some(
+        traj.iter()
+            .map(|s| (spec.energy(s, g) - e0).abs())
+            .fold(0.0, f64::max)
+            / scale,
+    )
 }
 
 /// Sliding box: distance travelled along the slope until it stops (speed under 1 mm/s) against
 /// `v0^2 / (2 a)`. `None` if it never stops in the trajectory or would not stop analytically.
-pub fn compare_sliding_box(spec: &SlidingBoxSpec, g: f64, traj: &[BodySample]) -> Option<SceneComparison> {
+pub fn compare_sliding_box(
+    spec: &SlidingBoxSpec,
+    g: f64,
+    traj: &[BodySample],
+) -> Option<SceneComparison> {
     let analytic = spec.stopping_distance_m(g)?;
     let start = traj.first()?.position;
     let down = spec.downhill();
     let stop = traj.iter().skip(1).find(|s| s.velocity.norm() < 1e-3)?;
-    Some(comparison("sliding_box", "stopping distance (m)", analytic, (stop.position - start).dot(&down)))
+    Some(comparison(
+        "sliding_box",
+        "stopping distance (m)",
+        analytic,
+        (stop.position - start).dot(&down),
+    ))
 }
 
 /// Step response of one servo of the twin.
@@ -305,9 +375,17 @@ pub struct StandingSettle {
 ///
 /// # Errors
 /// [`BackendError`] from the backend, or [`BackendError::Build`] if the specs are invalid.
-pub fn servo_step_response<B: PhysicsBackend>(backend: B, scene: &Scene, step_rad: f64, window_s: f64) -> Result<StepResponse, BackendError> {
+pub fn servo_step_response<B: PhysicsBackend>(
+    backend: B,
+    scene: &Scene,
+    step_rad: f64,
+    window_s: f64,
+) -> Result<StepResponse, BackendError> {
     let name = backend.name().to_string();
-    let env = Env::new(backend, scene, &EnvSpec::shipped()).map_err(|e| BackendError::Build { backend: name.clone(), message: e.to_string() })?;
+    let env = Env::new(backend, scene, &EnvSpec::shipped()).map_err(|e| BackendError::Build {
+        backend: name.clone(),
+        message: e.to_string(),
+    })?;
     let mut init = env.initial_state(0);
     init.body_position_m.z = 2.0;
     let j = joint_index(Leg::LF, JointKind::Knee);
@@ -331,18 +409,41 @@ pub fn servo_step_response<B: PhysicsBackend>(backend: B, scene: &Scene, step_ra
     let t90 = q.iter().find(|(_, v)| frac(*v) >= 0.9).map(|p| p.0);
     let overshoot = q.iter().map(|(_, v)| frac(*v) - 1.0).fold(0.0, f64::max);
     let tail = (0.05 / dt).round() as usize;
-    let steady = q.iter().rev().take(tail.max(1)).map(|(_, v)| (v - targets[j]).abs()).sum::<f64>() / tail.max(1) as f64;
-    let settling = q.iter().rposition(|(_, v)| (frac(*v) - 1.0).abs() > 0.02).and_then(|i| q.get(i + 1)).map(|p| p.0);
-    Ok(StepResponse { joint, step_rad, rise_time_s: t10.zip(t90).map(|(a, b)| b - a), overshoot, steady_error_rad: steady, settling_time_s: settling })
+    let steady = q
+        .iter()
+        .rev()
+        .take(tail.max(1))
+        .map(|(_, v)| (v - targets[j]).abs())
+        .sum::<f64>()
+        / tail.max(1) as f64;
+    let settling = q
+        .iter()
+        .rposition(|(_, v)| (frac(*v) - 1.0).abs() > 0.02)
+        .and_then(|i| q.get(i + 1))
+        .map(|p| p.0);
+    Ok(StepResponse {
+        joint,
+        step_rad,
+        rise_time_s: t10.zip(t90).map(|(a, b)| b - a),
+        overshoot,
+        steady_error_rad: steady,
+        settling_time_s: settling,
+    })
 }
 
 /// Measures the twin standing on flat ground for 2 s from the spawn pose.
 ///
 /// # Errors
 /// [`BackendError`] from the backend, or [`BackendError::Build`] if the specs are invalid.
-pub fn standing_settle<B: PhysicsBackend>(backend: B, scene: &Scene) -> Result<StandingSettle, BackendError> {
+pub fn standing_settle<B: PhysicsBackend>(
+    backend: B,
+    scene: &Scene,
+) -> Result<StandingSettle, BackendError> {
     let name = backend.name().to_string();
-    let env = Env::new(backend, scene, &EnvSpec::shipped()).map_err(|e| BackendError::Build { backend: name, message: e.to_string() })?;
+    let env = Env::new(backend, scene, &EnvSpec::shipped()).map_err(|e| BackendError::Build {
+        backend: name,
+        message: e.to_string(),
+    })?;
     let init = env.initial_state(0);
     let dt = env.backend().timestep();
     let mut b = env.into_backend();
@@ -357,8 +458,16 @@ pub fn standing_settle<B: PhysicsBackend>(backend: B, scene: &Scene) -> Result<S
         h.push((last.sim_time_s, last.imu_position_world.z));
     }
     let fin = h.last().map(|p| p.1).unwrap_or(f64::NAN);
-    let settle = h.iter().rposition(|(_, z)| (z - fin).abs() > 5e-4).map(|i| h[(i + 1).min(h.len() - 1)].0).unwrap_or(0.0);
-    Ok(StandingSettle { height_m: fin, settling_time_s: settle, final_speed_mps: last.imu_velocity_world().norm() })
+    let settle = h
+        .iter()
+        .rposition(|(_, z)| (z - fin).abs() > 5e-4)
+        .map(|i| h[(i + 1).min(h.len() - 1)].0)
+        .unwrap_or(0.0);
+    Ok(StandingSettle {
+        height_m: fin,
+        settling_time_s: settle,
+        final_speed_mps: last.imu_velocity_world().norm(),
+    })
 }
 
 #[cfg(test)]
@@ -369,7 +478,9 @@ mod tests {
     fn elliptic_k_matches_known_values() {
         assert!((elliptic_k(0.0) - PI / 2.0).abs() < 1e-15);
         // K(sin 45 deg) = 1.8540746773013719
-        assert!((elliptic_k(std::f64::consts::FRAC_1_SQRT_2) - 1.854_074_677_301_372).abs() < 1e-13);
+        assert!(
+            (elliptic_k(std::f64::consts::FRAC_1_SQRT_2) - 1.854_074_677_301_372).abs() < 1e-13
+        );
     }
 
     /// An exact integrator of the analytic motions stands in for an engine, so the comparison
@@ -407,8 +518,18 @@ mod tests {
         let f = |th: f64| -w2 * th.sin();
         let mut traj = vec![];
         for k in 0..=100_000 {
-            let pos = Vector3::new(-p.length_m * th.sin(), 0.0, p.pivot_height_m - p.length_m * th.cos());
-            traj.push(BodySample { t: k as f64 * dt, position: pos, velocity: Vector3::zeros(), orientation: UnitQuaternion::identity(), angular_velocity: Vector3::new(0.0, om, 0.0) });
+            let pos = Vector3::new(
+                -p.length_m * th.sin(),
+                0.0,
+                p.pivot_height_m - p.length_m * th.cos(),
+            );
+            traj.push(BodySample {
+                t: k as f64 * dt,
+                position: pos,
+                velocity: Vector3::zeros(),
+                orientation: UnitQuaternion::identity(),
+                angular_velocity: Vector3::new(0.0, om, 0.0),
+            });
             let (k1t, k1o) = (om, f(th));
             let (k2t, k2o) = (om + 0.5 * dt * k1o, f(th + 0.5 * dt * k1t));
             let (k3t, k3o) = (om + 0.5 * dt * k2o, f(th + 0.5 * dt * k2t));
@@ -420,7 +541,11 @@ mod tests {
         assert!(c.relative_error.abs() < 1e-5, "{c:?}");
         // The amplitude matters: 1 rad lengthens the period by ~6.6 % over the small-angle one.
         let t0 = 2.0 * PI / w2.sqrt();
-        assert!((p.period_s(g) / t0 - 1.0663).abs() < 1e-3, "{}", p.period_s(g) / t0);
+        assert!(
+            (p.period_s(g) / t0 - 1.0663).abs() < 1e-3,
+            "{}",
+            p.period_s(g) / t0
+        );
         assert!(pendulum_energy_drift(&p, g, &traj).unwrap() < 1e-8);
         assert!((p.angle_of(&p.initial_position()) - p.initial_angle_rad).abs() < 1e-12);
     }
@@ -429,7 +554,9 @@ mod tests {
     fn sliding_box_stopping_distance() {
         let s = SlidingBoxSpec::default();
         let a = s.deceleration(9.81).unwrap();
-        assert!((a - 9.81 * (0.5 * 10f64.to_radians().cos() - 10f64.to_radians().sin())).abs() < 1e-12);
+        assert!(
+            (a - 9.81 * (0.5 * 10f64.to_radians().cos() - 10f64.to_radians().sin())).abs() < 1e-12
+        );
         let d = s.stopping_distance_m(9.81).unwrap();
         let dt = 1e-3;
         let traj: Vec<BodySample> = (0..2000)
@@ -438,12 +565,21 @@ mod tests {
                 let v = (s.initial_speed_mps - a * t).max(0.0);
                 let tt = t.min(s.initial_speed_mps / a);
                 let x = s.initial_speed_mps * tt - 0.5 * a * tt * tt;
-                BodySample { t, position: s.initial_position() + s.downhill() * x, velocity: s.downhill() * v, orientation: s.orientation(), angular_velocity: Vector3::zeros() }
+                BodySample {
+                    t,
+                    position: s.initial_position() + s.downhill() * x,
+                    velocity: s.downhill() * v,
+                    orientation: s.orientation(),
+                    angular_velocity: Vector3::zeros(),
+                }
             })
             .collect();
         let c = compare_sliding_box(&s, 9.81, &traj).unwrap();
         assert!(c.relative_error.abs() < 1e-3, "{c:?} vs {d}");
-        let steep = SlidingBoxSpec { slope_deg: 40.0, ..s };
+        let steep = SlidingBoxSpec {
+            slope_deg: 40.0,
+            ..s
+        };
         assert_eq!(steep.stopping_distance_m(9.81), None);
         assert!((s.orientation() * Vector3::x() - s.downhill()).norm() < 1e-12);
     }

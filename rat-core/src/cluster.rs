@@ -35,15 +35,28 @@ impl TimeCluster {
     /// [`TimingError::NonPositive`] for zero counts or a non-positive timestep.
     pub fn new(n_step: u32, n_div: u32, timestep_s: f64) -> Result<TimeCluster, TimingError> {
         if n_step == 0 {
-            return Err(TimingError::NonPositive { field: "n_step", value: 0.0 });
+            return Err(TimingError::NonPositive {
+                field: "n_step",
+                value: 0.0,
+            });
         }
         if n_div == 0 {
-            return Err(TimingError::NonPositive { field: "n_div", value: 0.0 });
+            return Err(TimingError::NonPositive {
+                field: "n_div",
+                value: 0.0,
+            });
         }
         if !(timestep_s.is_finite() && timestep_s > 0.0) {
-            return Err(TimingError::NonPositive { field: "timestep_s", value: timestep_s });
+            return Err(TimingError::NonPositive {
+                field: "timestep_s",
+                value: timestep_s,
+            });
         }
-        Ok(TimeCluster { n_step, n_div, timestep_ns: (timestep_s * 1e9).round() as u64 })
+        Ok(TimeCluster {
+            n_step,
+            n_div,
+            timestep_ns: (timestep_s * 1e9).round() as u64,
+        })
     }
 
     /// The layout given by a gait's timing rule (see [`CycleTiming`]).
@@ -51,21 +64,37 @@ impl TimeCluster {
     /// # Errors
     /// [`TimingError::NonPositive`] for a non-positive frequency, timestep or `n_div`;
     /// [`TimingError::NotWhole`] when [`CycleTiming::Eq9`] gives no positive whole number.
-    pub fn from_gait(timing: CycleTiming, n_div: u32, timestep_s: f64) -> Result<TimeCluster, TimingError> {
+    pub fn from_gait(
+        timing: CycleTiming,
+        n_div: u32,
+        timestep_s: f64,
+    ) -> Result<TimeCluster, TimingError> {
         if n_div == 0 {
-            return Err(TimingError::NonPositive { field: "n_div", value: 0.0 });
+            return Err(TimingError::NonPositive {
+                field: "n_div",
+                value: 0.0,
+            });
         }
         if !(timestep_s.is_finite() && timestep_s > 0.0) {
-            return Err(TimingError::NonPositive { field: "timestep_s", value: timestep_s });
+            return Err(TimingError::NonPositive {
+                field: "timestep_s",
+                value: timestep_s,
+            });
         }
         match timing {
             CycleTiming::Eq9 { frequency_hz } => {
                 if !(frequency_hz.is_finite() && frequency_hz > 0.0) {
-                    return Err(TimingError::NonPositive { field: "frequency_hz", value: frequency_hz });
+                    return Err(TimingError::NonPositive {
+                        field: "frequency_hz",
+                        value: frequency_hz,
+                    });
                 }
                 let exact = 1.0 / (frequency_hz * timestep_s * f64::from(n_div));
                 let whole = exact.round();
-                if whole < 1.0 || (exact - whole).abs() > 1e-6 * whole.max(1.0) || whole > f64::from(u32::MAX) {
+                if whole < 1.0
+                    || (exact - whole).abs() > 1e-6 * whole.max(1.0)
+                    || whole > f64::from(u32::MAX)
+                {
                     return Err(TimingError::NotWhole {
                         frequency_hz,
                         timestep_s,
@@ -77,7 +106,10 @@ impl TimeCluster {
             }
             CycleTiming::AuthorsCode { frequency_hz } => {
                 if !(frequency_hz.is_finite() && frequency_hz > 0.0) {
-                    return Err(TimingError::NonPositive { field: "frequency_hz", value: frequency_hz });
+                    return Err(TimingError::NonPositive {
+                        field: "frequency_hz",
+                        value: frequency_hz,
+                    });
                 }
                 let raw = (1.0 / (timestep_s * frequency_hz) / 2.0).floor();
                 if !(raw >= 1.0 && raw < f64::from(u32::MAX)) {
@@ -194,8 +226,16 @@ pub struct ExponentialAverage {
 impl ExponentialAverage {
     /// A filter with smoothing factor `alpha` in `(0, 1]` (clamped into that range).
     pub fn new(alpha: f64) -> Self {
-        let alpha = if alpha.is_finite() { alpha.clamp(f64::MIN_POSITIVE, 1.0) } else { 1.0 };
-        ExponentialAverage { alpha, value: Vector3::zeros(), k: 0 }
+        let alpha = if alpha.is_finite() {
+            alpha.clamp(f64::MIN_POSITIVE, 1.0)
+        } else {
+            1.0
+        };
+        ExponentialAverage {
+            alpha,
+            value: Vector3::zeros(),
+            k: 0,
+        }
     }
 }
 
@@ -229,7 +269,8 @@ mod tests {
 
     #[test]
     fn authors_timing_gives_47_steps_and_0_752_s() {
-        let c = TimeCluster::from_gait(CycleTiming::AuthorsCode { frequency_hz: 0.67 }, 8, 0.002).unwrap();
+        let c = TimeCluster::from_gait(CycleTiming::AuthorsCode { frequency_hz: 0.67 }, 8, 0.002)
+            .unwrap();
         assert_eq!(c.n_step(), 47);
         assert_eq!(c.steps_per_cycle(), 376);
         assert!((c.cycle_seconds() - 0.752).abs() < 1e-12);
@@ -238,26 +279,46 @@ mod tests {
 
     #[test]
     fn eq9_accepts_whole_and_rejects_fractional() {
-        let c = TimeCluster::from_gait(CycleTiming::Eq9 { frequency_hz: 1.0 / 0.752 }, 8, 0.002).unwrap();
+        let c = TimeCluster::from_gait(
+            CycleTiming::Eq9 {
+                frequency_hz: 1.0 / 0.752,
+            },
+            8,
+            0.002,
+        )
+        .unwrap();
         assert_eq!(c.n_step(), 47);
         let c = TimeCluster::from_gait(CycleTiming::Eq9 { frequency_hz: 1.25 }, 8, 0.002).unwrap();
         assert_eq!(c.n_step(), 50);
-        let e = TimeCluster::from_gait(CycleTiming::Eq9 { frequency_hz: 0.67 }, 8, 0.002).unwrap_err();
+        let e =
+            TimeCluster::from_gait(CycleTiming::Eq9 { frequency_hz: 0.67 }, 8, 0.002).unwrap_err();
         match e {
-            TimingError::NotWhole { n_step_exact, .. } => assert!((n_step_exact - 93.2835).abs() < 1e-3),
+            TimingError::NotWhole { n_step_exact, .. } => {
+                assert!((n_step_exact - 93.2835).abs() < 1e-3)
+            }
             other => panic!("{other:?}"),
         }
         assert!(matches!(
             TimeCluster::from_gait(CycleTiming::Eq9 { frequency_hz: -1.0 }, 8, 0.002),
             Err(TimingError::NonPositive { .. })
         ));
-        assert!(TimeCluster::from_gait(CycleTiming::Eq9 { frequency_hz: 1000.0 }, 8, 0.002).is_err());
+        assert!(
+            TimeCluster::from_gait(
+                CycleTiming::Eq9 {
+                    frequency_hz: 1000.0
+                },
+                8,
+                0.002
+            )
+            .is_err()
+        );
     }
 
     #[test]
     fn incremental_mean_equals_batch_mean() {
-        let samples: Vec<Vector3<f64>> =
-            (0..47).map(|k| Vector3::new((k as f64 * 0.37).sin(), k as f64, 1e-3 * k as f64)).collect();
+        let samples: Vec<Vector3<f64>> = (0..47)
+            .map(|k| Vector3::new((k as f64 * 0.37).sin(), k as f64, 1e-3 * k as f64))
+            .collect();
         let mut f = IncrementalMean::default();
         for s in &samples {
             f.push(*s);

@@ -48,7 +48,9 @@ use crate::error::{BackendError, DivergenceReason, EnvError, SpecError};
 use crate::leg::{Leg, NUM_JOINTS};
 use crate::mapping::ActionMapper;
 use crate::model::RobotModel;
-use crate::spec::{ActionSpace, EnvSpec, Scene, TerrainSpec, VelocityFrame};
+use crate::spec::{
+    ActionSpace, EnvSpec, ImuNoiseSpec, MAX_IMU_LATENCY_STEPS, Scene, TerrainSpec, VelocityFrame,
+};
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -70,7 +72,10 @@ pub struct Observation {
 
 impl Observation {
     fn new(len: usize) -> Self {
-        Observation { values: [0.0; MAX_OBSERVATION], len }
+        Observation {
+            values: [0.0; MAX_OBSERVATION],
+            len,
+        }
     }
 
     /// The numbers.
@@ -103,7 +108,10 @@ impl RewardTerms {
 
     /// `(name, value)` pairs.
     pub fn named(&self) -> [(&'static str, f64); 2] {
-        [("forward_velocity", self.forward_velocity), ("termination_penalty", self.termination_penalty)]
+        [
+            ("forward_velocity", self.forward_velocity),
+            ("termination_penalty", self.termination_penalty),
+        ]
     }
 }
 
@@ -227,6 +235,10 @@ pub struct Env<B: PhysicsBackend, F: ClusterFilter + Default = IncrementalMean> 
     stand: [f64; NUM_JOINTS],
     vel_filter: F,
     gyro_filter: F,
+    true_vel_filter: F,
+    imu: ImuNoiseSpec,
+    noise_rng: ChaCha8Rng,
+    delay: DelayLine,
     episode: Option<Episode>,
     trace: Option<Vec<TraceSample>>,
 }
@@ -261,7 +273,10 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
                 format!("the backend `{}` steps at {dt} s", backend.name()),
             ));
         }
-        let stand = mapper.stand().map_err(|e| SpecError::invalid("env", "curves", "centre", e.to_string()))?.targets;
+        let stand = mapper
+            .stand()
+            .map_err(|e| SpecError::invalid("env", "curves", "centre", e.to_string()))?
+            .targets;
         let direction = Vector3::from(spec.reward.direction).normalize();
         Ok(Env {
             backend,
@@ -274,6 +289,10 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             stand,
             vel_filter: F::default(),
             gyro_filter: F::default(),
+            true_vel_filter: F::default(),
+            imu: spec.episode.imu,
+            noise_rng: ChaCha8Rng::seed_from_u64(0),
+            delay: DelayLine::default(),
             episode: None,
             trace: None,
         })
@@ -341,6 +360,21 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
         }
     }
 
+    /// Changes the IMU noise and latency from the next `reset` on (domain randomisation).
+    ///
+    /// # Errors
+    /// [`SpecError::Invalid`] for negative deviations or too long a latency.
+    pub fn set_imu_noise(&mut self, imu: ImuNoiseSpec) -> Result<(), SpecError> {
+        imu.validate()?;
+        self.imu = imu;
+        Ok(())
+    }
+
+    /// The IMU noise in effect.
+    pub fn imu_noise(&self) -> ImuNoiseSpec {
+        self.imu
+    }
+
     /// Records every physics step into a trace (allocates; off by default). Cleared by `reset`.
     pub fn set_tracing(&mut self, on: bool) {
         self.trace = on.then(Vec::new);
@@ -355,7 +389,13 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
     pub fn initial_state(&self, seed: u64) -> InitialState {
         let noise = self.spec.episode.init_noise;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut u = |h: f64| if h > 0.0 { rng.random_range(-h..=h) } else { 0.0 };
+        let mut u = |h: f64| {
+            if h > 0.0 {
+                rng.random_range(-h..=h)
+            } else {
+                0.0
+            }
+        };
         let dx = u(noise.position_xy_m);
         let dy = u(noise.position_xy_m);
         let yaw = u(noise.yaw_rad);
@@ -405,6 +445,9 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
         let window = u64::from(self.physics_steps_per_step());
         self.vel_filter.reset();
         self.gyro_filter.reset();
+        self.true_vel_filter.reset();
+        self.noise_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9E37_79B9_7F4A_7C15);
+        self.delay.clear();
         let mut frame = self.backend.sensors()?;
         for k in 0..settle {
             self.backend.step()?;
@@ -440,7 +483,13 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
         });
         Ok((
             obs,
-            ResetInfo { seed, initial_state: initial, sim_time_s: frame.sim_time_s, physics_steps: u64::from(settle), start_position_m: start },
+            ResetInfo {
+                seed,
+                initial_state: initial,
+                sim_time_s: frame.sim_time_s,
+                physics_steps: u64::from(settle),
+                start_position_m: start,
+            },
         ))
     }
 
@@ -454,11 +503,30 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
     #[inline]
     fn push_filters(&mut self, f: &SensorFrame) {
         let v = self.frame_velocity(f);
-        self.vel_filter.push(v);
-        self.gyro_filter.push(f.imu_gyro_body);
+        let g = f.imu_gyro_body;
+        self.true_vel_filter.push(v);
+        let (mut ov, mut og) = if self.imu.latency_steps > 0 {
+            self.delay.push(v, g, self.imu.latency_steps)
+        } else {
+            (v, g)
+        };
+        if self.imu.velocity_std_mps > 0.0 {
+            ov += gaussian3(&mut self.noise_rng) * self.imu.velocity_std_mps;
+        }
+        if self.imu.gyro_std_radps > 0.0 {
+            og += gaussian3(&mut self.noise_rng) * self.imu.gyro_std_radps;
+        }
+        self.vel_filter.push(ov);
+        self.gyro_filter.push(og);
     }
 
-    fn record(&mut self, f: &SensorFrame, rl_step: u64, targets: &[f64; NUM_JOINTS], action: [f64; 8]) {
+    fn record(
+        &mut self,
+        f: &SensorFrame,
+        rl_step: u64,
+        targets: &[f64; NUM_JOINTS],
+        action: [f64; 8],
+    ) {
         if let Some(t) = self.trace.as_mut() {
             t.push(TraceSample {
                 sim_time_s: f.sim_time_s,
@@ -474,7 +542,14 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
     }
 
     /// Writes phase index, reward, velocity and gyro after the action part.
-    fn fill_tail(&self, obs: &mut Observation, phase: u32, reward: f64, v: Vector3<f64>, g: Vector3<f64>) {
+    fn fill_tail(
+        &self,
+        obs: &mut Observation,
+        phase: u32,
+        reward: f64,
+        v: Vector3<f64>,
+        g: Vector3<f64>,
+    ) {
         let n = self.spec.action_space.action_dim();
         obs.values[n] = f64::from(phase);
         obs.values[n + 1] = reward;
@@ -485,7 +560,11 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
     fn validate_action(&self, action: &[f64]) -> Result<(), EnvError> {
         let space = self.spec.action_space;
         if action.len() != space.action_dim() {
-            return Err(EnvError::ActionLength { expected: space.action_dim(), got: action.len(), mode: space.name() });
+            return Err(EnvError::ActionLength {
+                expected: space.action_dim(),
+                got: action.len(),
+                mode: space.name(),
+            });
         }
         let (low, high) = space.action_bounds();
         for (index, &value) in action.iter().enumerate() {
@@ -493,7 +572,12 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
                 return Err(EnvError::ActionNotFinite { index, value });
             }
             if !(low..=high).contains(&value) {
-                return Err(EnvError::ActionOutOfRange { index, value, low, high });
+                return Err(EnvError::ActionOutOfRange {
+                    index,
+                    value,
+                    low,
+                    high,
+                });
             }
         }
         Ok(())
@@ -531,6 +615,7 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
         let ratios = [a[0], a[1], a[2], a[3]];
         self.vel_filter.reset();
         self.gyro_filter.reset();
+        self.true_vel_filter.reset();
         let mut clipped = joint_clipped;
         let mut energy = 0.0;
         let mut termination = None;
@@ -547,7 +632,9 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             self.backend.set_joint_targets(&targets);
             match self.backend.step() {
                 Ok(()) => {}
-                Err(BackendError::Diverged { sim_time_s, reason, .. }) => {
+                Err(BackendError::Diverged {
+                    sim_time_s, reason, ..
+                }) => {
                     termination = Some(Termination::Diverged { sim_time_s, reason });
                     break;
                 }
@@ -557,7 +644,10 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             ep.physics_steps += 1;
             let f = self.backend.sensors()?;
             if let Some(reason) = f.non_finite() {
-                termination = Some(Termination::Diverged { sim_time_s: f.sim_time_s, reason });
+                termination = Some(Termination::Diverged {
+                    sim_time_s: f.sim_time_s,
+                    reason,
+                });
                 break;
             }
             frame = f;
@@ -569,11 +659,27 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             self.record(&frame, ep.rl_step + 1, &targets, a);
         }
         ep.rl_step += 1;
-        let v = if self.vel_filter.count() > 0 { self.vel_filter.value() } else { Vector3::zeros() };
-        let g = if self.gyro_filter.count() > 0 { self.gyro_filter.value() } else { Vector3::zeros() };
+        let v = if self.vel_filter.count() > 0 {
+            self.vel_filter.value()
+        } else {
+            Vector3::zeros()
+        };
+        let g = if self.gyro_filter.count() > 0 {
+            self.gyro_filter.value()
+        } else {
+            Vector3::zeros()
+        };
+        let v_true = if self.true_vel_filter.count() > 0 {
+            self.true_vel_filter.value()
+        } else {
+            Vector3::zeros()
+        };
         let pos = frame.imu_position_world;
         let height = pos.z - self.terrain.height_at(pos.x, pos.y);
-        let mut terms = RewardTerms { forward_velocity: self.spec.reward.k_vel * v.dot(&self.direction), termination_penalty: 0.0 };
+        let mut terms = RewardTerms {
+            forward_velocity: self.spec.reward.k_vel * v_true.dot(&self.direction),
+            termination_penalty: 0.0,
+        };
         if termination.is_some() {
             terms.termination_penalty = self.spec.episode.divergence_penalty;
         } else if height < self.spec.episode.fall_height_m {
@@ -613,8 +719,63 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
     }
 }
 
+/// A fixed-capacity delay line of IMU samples (no allocation).
+#[derive(Debug, Clone, Copy)]
+struct DelayLine {
+    buf: [(Vector3<f64>, Vector3<f64>); MAX_IMU_LATENCY_STEPS as usize + 1],
+    len: usize,
+    head: usize,
+}
+
+impl Default for DelayLine {
+    fn default() -> Self {
+        DelayLine {
+            buf: [(Vector3::zeros(), Vector3::zeros()); MAX_IMU_LATENCY_STEPS as usize + 1],
+            len: 0,
+            head: 0,
+        }
+    }
+}
+
+impl DelayLine {
+    fn clear(&mut self) {
+        self.len = 0;
+        self.head = 0;
+    }
+
+    /// Stores a sample and returns the one `latency` samples older (the oldest while filling up).
+    fn push(
+        &mut self,
+        v: Vector3<f64>,
+        g: Vector3<f64>,
+        latency: u32,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let cap = self.buf.len();
+        self.buf[self.head] = (v, g);
+        self.len = (self.len + 1).min(cap);
+        let lag = (latency as usize).min(self.len - 1);
+        let idx = (self.head + cap - lag) % cap;
+        self.head = (self.head + 1) % cap;
+        self.buf[idx]
+    }
+}
+
+/// Three independent standard normal numbers (Box-Muller).
+fn gaussian3(rng: &mut ChaCha8Rng) -> Vector3<f64> {
+    let mut n = || {
+        let u1: f64 = 1.0 - rng.random::<f64>();
+        let u2: f64 = rng.random::<f64>();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    };
+    Vector3::new(n(), n(), n())
+}
+
 /// Leg order helper for reports: the foot point of `leg` in its hip's plane for joint angles `q`.
-pub fn foot_in_hip_plane(model: &RobotModel, q: &[f64; NUM_JOINTS], leg: Leg) -> crate::kinematics::PlanePoint {
+pub fn foot_in_hip_plane(
+    model: &RobotModel,
+    q: &[f64; NUM_JOINTS],
+    leg: Leg,
+) -> crate::kinematics::PlanePoint {
     model.geometry[leg.index()].foot_from_joints(RobotModel::leg_joints(q, leg))
 }
 
@@ -633,7 +794,8 @@ mod tests {
         b.expect_name().return_const("mock");
         b.expect_timestep().return_const(0.002);
         b.expect_reset().returning(|_| Ok(()));
-        b.expect_set_joint_targets().returning(move |t| targets.lock().unwrap().push(*t));
+        b.expect_set_joint_targets()
+            .returning(move |t| targets.lock().unwrap().push(*t));
         let s2 = steps.clone();
         b.expect_step().returning(move || {
             s2.fetch_add(1, Ordering::SeqCst);
@@ -641,12 +803,13 @@ mod tests {
         });
         b.expect_sensors().returning(move || {
             let k = steps.load(Ordering::SeqCst) as f64;
-            let mut f = SensorFrame::default();
-            f.sim_time_s = 0.002 * k;
-            f.imu_velocity_body = Vector3::new(k, 0.5, 0.0);
-            f.imu_gyro_body = Vector3::new(0.0, 0.0, -k);
-            f.imu_position_world = Vector3::new(0.0, 0.0, 0.064);
-            Ok(f)
+            Ok(SensorFrame {
+                sim_time_s: 0.002 * k,
+                imu_velocity_body: Vector3::new(k, 0.5, 0.0),
+                imu_gyro_body: Vector3::new(0.0, 0.0, -k),
+                imu_position_world: Vector3::new(0.0, 0.0, 0.064),
+                ..SensorFrame::default()
+            })
         });
         b
     }
@@ -687,13 +850,18 @@ mod tests {
         let (obs, _) = env.reset(0).unwrap();
         assert_eq!(obs.len(), 16);
         targets.lock().unwrap().clear();
-        let out = env.step(&[1.0, 1.0, -1.0, -1.0, 1.0, -1.0, 0.0, 1.0]).unwrap();
+        let out = env
+            .step(&[1.0, 1.0, -1.0, -1.0, 1.0, -1.0, 0.0, 1.0])
+            .unwrap();
         assert_eq!(out.observation.len(), 16);
         let sent = targets.lock().unwrap().clone();
         assert_eq!(sent.len(), 1, "one physics step per joint-space step");
         for (j, q) in sent[0].iter().enumerate() {
             let (lo, hi) = env.model().joints[j].range_rad;
-            assert!(*q >= lo - 1e-12 && *q <= hi + 1e-12, "joint {j}: {q} outside [{lo}, {hi}]");
+            assert!(
+                *q >= lo - 1e-12 && *q <= hi + 1e-12,
+                "joint {j}: {q} outside [{lo}, {hi}]"
+            );
         }
         assert_eq!(env.max_steps(), 200 * 47);
     }
@@ -736,7 +904,9 @@ mod tests {
                 Err(BackendError::Diverged {
                     backend: "mock".into(),
                     sim_time_s: 1.04,
-                    reason: DivergenceReason::EngineWarning { message: "bad qacc".into() },
+                    reason: DivergenceReason::EngineWarning {
+                        message: "bad qacc".into(),
+                    },
                 })
             } else {
                 Ok(())
@@ -754,7 +924,12 @@ mod tests {
         match &out.info.termination {
             Some(Termination::Diverged { sim_time_s, reason }) => {
                 assert_eq!(*sim_time_s, 1.04);
-                assert_eq!(reason, &DivergenceReason::EngineWarning { message: "bad qacc".into() });
+                assert_eq!(
+                    reason,
+                    &DivergenceReason::EngineWarning {
+                        message: "bad qacc".into()
+                    }
+                );
             }
             other => panic!("{other:?}"),
         }
@@ -790,7 +965,10 @@ mod tests {
         assert!(out.terminated);
         assert!(matches!(
             out.info.termination,
-            Some(Termination::Diverged { reason: DivergenceReason::NonFinite { .. }, .. })
+            Some(Termination::Diverged {
+                reason: DivergenceReason::NonFinite { .. },
+                ..
+            })
         ));
     }
 
@@ -801,10 +979,18 @@ mod tests {
         b.expect_timestep().return_const(0.002);
         b.expect_reset().returning(|_| Ok(()));
         b.expect_set_joint_targets().return_const(());
-        b.expect_step().returning(|| Err(BackendError::Engine { backend: "mock".into(), message: "worker died".into() }));
+        b.expect_step().returning(|| {
+            Err(BackendError::Engine {
+                backend: "mock".into(),
+                message: "worker died".into(),
+            })
+        });
         b.expect_sensors().returning(|| Ok(SensorFrame::default()));
         let mut env = env_with(b, &EnvSpec::shipped());
-        assert!(matches!(env.reset(0), Err(EnvError::Backend(BackendError::Engine { .. }))));
+        assert!(matches!(
+            env.reset(0),
+            Err(EnvError::Backend(BackendError::Engine { .. }))
+        ));
     }
 
     #[test]
@@ -818,10 +1004,27 @@ mod tests {
             env.step(&[1.0, f64::NAN, 0.0, 0.0]),
             Err(EnvError::ActionNotFinite { index: 1, value }) if value.is_nan()
         ));
-        assert!(matches!(env.step(&[1.0, 0.0, 1.2, 0.0]), Err(EnvError::ActionOutOfRange { index: 2, .. })));
-        assert!(matches!(env.step(&[-0.1, 0.0, 0.0, 0.0]), Err(EnvError::ActionOutOfRange { index: 0, .. })));
-        assert!(matches!(env.step(&[1.0; 3]), Err(EnvError::ActionLength { expected: 4, got: 3, .. })));
-        assert_eq!(steps.load(Ordering::SeqCst), before, "no physics for rejected actions");
+        assert!(matches!(
+            env.step(&[1.0, 0.0, 1.2, 0.0]),
+            Err(EnvError::ActionOutOfRange { index: 2, .. })
+        ));
+        assert!(matches!(
+            env.step(&[-0.1, 0.0, 0.0, 0.0]),
+            Err(EnvError::ActionOutOfRange { index: 0, .. })
+        ));
+        assert!(matches!(
+            env.step(&[1.0; 3]),
+            Err(EnvError::ActionLength {
+                expected: 4,
+                got: 3,
+                ..
+            })
+        ));
+        assert_eq!(
+            steps.load(Ordering::SeqCst),
+            before,
+            "no physics for rejected actions"
+        );
         // The episode is still alive after a rejected action.
         env.step(&[1.0; 4]).unwrap();
     }
@@ -842,7 +1045,11 @@ mod tests {
         b.expect_sensors().returning(move || {
             let mut f = SensorFrame::default();
             f.imu_velocity_body.x = 0.1;
-            f.imu_position_world.z = if steps.load(Ordering::SeqCst) > 600 { 0.03 } else { 0.064 };
+            f.imu_position_world.z = if steps.load(Ordering::SeqCst) > 600 {
+                0.03
+            } else {
+                0.064
+            };
             Ok(f)
         });
         let mut env = env_with(b, &EnvSpec::shipped());
@@ -853,7 +1060,9 @@ mod tests {
         assert!(!second.terminated, "547..594 < 600");
         let third = env.step(&[1.0; 4]).unwrap();
         assert!(third.terminated);
-        assert!(matches!(third.info.termination, Some(Termination::Fell { height_m }) if (height_m - 0.03).abs() < 1e-12));
+        assert!(
+            matches!(third.info.termination, Some(Termination::Fell { height_m }) if (height_m - 0.03).abs() < 1e-12)
+        );
         assert!((third.info.reward_terms.forward_velocity - 0.4).abs() < 1e-12);
         assert_eq!(third.info.reward_terms.termination_penalty, -1.0);
         assert!((third.reward - (-0.6)).abs() < 1e-12);
@@ -872,6 +1081,48 @@ mod tests {
     }
 
     #[test]
+    fn imu_latency_delays_and_noise_perturbs_only_the_observation() {
+        let steps = Arc::new(AtomicU64::new(0));
+        let mut spec = EnvSpec::shipped();
+        spec.episode.imu.latency_steps = 10;
+        let mut env = env_with(mock(steps.clone(), Arc::default()), &spec);
+        env.reset(0).unwrap();
+        let out = env.step(&[1.0; 4]).unwrap();
+        // Samples 501..=547 delayed by 10 steps: 491..=537, mean 514; the reward keeps 524.
+        assert!(
+            (out.observation[6] - 514.0).abs() < 1e-9,
+            "{}",
+            out.observation[6]
+        );
+        assert!((out.reward - 4.0 * 524.0).abs() < 1e-9);
+        let mut spec = EnvSpec::shipped();
+        spec.episode.imu.velocity_std_mps = 0.5;
+        let mut a = env_with(mock(Arc::default(), Arc::default()), &spec);
+        let mut b = env_with(mock(Arc::default(), Arc::default()), &spec);
+        a.reset(5).unwrap();
+        b.reset(5).unwrap();
+        let (oa, ob) = (a.step(&[1.0; 4]).unwrap(), b.step(&[1.0; 4]).unwrap());
+        assert_eq!(oa.observation, ob.observation, "noise is seeded");
+        assert!(
+            (oa.observation[6] - 524.0).abs() > 1e-6,
+            "noise changes the observation"
+        );
+        assert!(
+            (oa.observation[6] - 524.0).abs() < 0.5,
+            "mean of 47 samples with std 0.5"
+        );
+        assert!(
+            (oa.reward - 4.0 * 524.0).abs() < 1e-9,
+            "reward uses the true velocity"
+        );
+        let bad = ImuNoiseSpec {
+            latency_steps: 1000,
+            ..ImuNoiseSpec::default()
+        };
+        assert!(a.set_imu_noise(bad).is_err());
+    }
+
+    #[test]
     fn initial_state_is_seeded_and_standing() {
         let mut spec = EnvSpec::shipped();
         spec.episode.init_noise.position_xy_m = 0.01;
@@ -881,8 +1132,13 @@ mod tests {
         assert_eq!(a, env.initial_state(3));
         assert_ne!(a, env.initial_state(4));
         assert!(a.body_position_m.x.abs() <= 0.01);
-        let plain = env_with(mock(Arc::default(), Arc::default()), &EnvSpec::shipped()).initial_state(3);
+        let plain =
+            env_with(mock(Arc::default(), Arc::default()), &EnvSpec::shipped()).initial_state(3);
         // Feet at the motion centres, capsule radius 2 mm on the ground, 1 mm above: 0.065 m.
-        assert!((plain.body_position_m.z - 0.065).abs() < 1e-9, "{}", plain.body_position_m.z);
+        assert!(
+            (plain.body_position_m.z - 0.065).abs() < 1e-9,
+            "{}",
+            plain.body_position_m.z
+        );
     }
 }

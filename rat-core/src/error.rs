@@ -183,7 +183,9 @@ pub enum BackendError {
         install: String,
     },
     /// The installed engine is not the version this crate binds.
-    #[error("{backend}: found {found}, but this build needs {expected}; install it with: {install}")]
+    #[error(
+        "{backend}: found {found}, but this build needs {expected}; install it with: {install}"
+    )]
     VersionMismatch {
         /// Backend name.
         backend: String,

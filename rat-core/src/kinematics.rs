@@ -205,7 +205,10 @@ impl LegGeometry {
                 what,
                 format!("{prefix}.l2_m"),
                 links.l2_m,
-                format!("the tendon anchor must lie on l3 (l2 <= l3 = {})", links.l3_m),
+                format!(
+                    "the tendon anchor must lie on l3 (l2 <= l3 = {})",
+                    links.l3_m
+                ),
             ));
         }
         let alpha = links.alpha_deg.to_radians();
@@ -276,7 +279,11 @@ impl LegGeometry {
     pub fn inverse(&self, target: PlanePoint) -> Result<LegSolution, KinematicsError> {
         let PlanePoint { x, z } = target;
         if !(x.is_finite() && z.is_finite()) {
-            return Err(KinematicsError::NonFinite { leg: self.leg, x_m: x, z_m: z });
+            return Err(KinematicsError::NonFinite {
+                leg: self.leg,
+                x_m: x,
+                z_m: z,
+            });
         }
         let d2 = x * x + z * z;
         let d = d2.sqrt();
@@ -305,7 +312,10 @@ impl LegGeometry {
         // Target direction from the downward vertical: sin ~ x, cos ~ -z (common factor d).
         // Thigh angle = phi - sign * gamma_o: sin(phi - g) and cos(phi - g) up to a positive factor.
         let psi_thigh = (x * hc + z * hs).atan2(-z * hc + x * hs);
-        let joints = JointAngles { hip: -psi_thigh, knee: self.sign * (gamma_a - PI) };
+        let joints = JointAngles {
+            hip: -psi_thigh,
+            knee: self.sign * (gamma_a - PI),
+        };
         // Motor 2 from cos(gamma_3) = cos(gamma_a + sign beta), no trigonometry needed.
         let inv = 1.0 / (2.0 * l1 * self.l_a);
         let (ca, sa) = (knee_cos_num * inv, four_area * inv);
@@ -317,7 +327,10 @@ impl LegGeometry {
     /// Joint angles from the thigh swing angle and the knee interior angle.
     #[inline]
     fn joints_from_config(&self, psi_thigh: f64, gamma_a: f64) -> JointAngles {
-        JointAngles { hip: -psi_thigh, knee: self.sign * (gamma_a - PI) }
+        JointAngles {
+            hip: -psi_thigh,
+            knee: self.sign * (gamma_a - PI),
+        }
     }
 
     /// Motor signals from the thigh swing angle and the knee interior angle.
@@ -331,7 +344,13 @@ impl LegGeometry {
     /// Motor signals from the thigh swing angle and `cos(gamma_3)`.
     #[inline]
     fn motors_from_cos(&self, psi_thigh: f64, cos_g3: f64) -> MotorSignals {
-        let LinkLengths { l1_m: l1, l2_m: l2, lr0_m, rp_m, .. } = self.links;
+        let LinkLengths {
+            l1_m: l1,
+            l2_m: l2,
+            lr0_m,
+            rp_m,
+            ..
+        } = self.links;
         let ob = (l1 * l1 + l2 * l2 - 2.0 * l1 * l2 * cos_g3).max(0.0).sqrt();
         MotorSignals {
             q1: self.sign * psi_thigh,
@@ -373,7 +392,13 @@ impl LegGeometry {
     /// Motor 2 sets the tendon length `|OB| = lr0 + rp q2` (sign-flipped for hind legs). Where
     /// `(l1, l2, |OB|)` is no triangle the knee saturates and `saturated` is set.
     pub fn motors_to_joints(&self, m: MotorSignals) -> Transmission {
-        let LinkLengths { l1_m: l1, l2_m: l2, lr0_m, rp_m, .. } = self.links;
+        let LinkLengths {
+            l1_m: l1,
+            l2_m: l2,
+            lr0_m,
+            rp_m,
+            ..
+        } = self.links;
         let psi_t = self.sign * m.q1;
         let ob_raw = lr0_m + self.sign * m.q2 * rp_m;
         let (lo, hi) = ((l1 - l2).abs(), l1 + l2);
@@ -383,7 +408,10 @@ impl LegGeometry {
         let gamma_a_raw = gamma_3 - self.sign * self.beta;
         let gamma_a = gamma_a_raw.clamp(0.0, PI);
         saturated |= gamma_a != gamma_a_raw;
-        Transmission { joints: self.joints_from_config(psi_t, gamma_a), saturated }
+        Transmission {
+            joints: self.joints_from_config(psi_t, gamma_a),
+            saturated,
+        }
     }
 
     /// Whether the tendon can hold these joint angles: the interior angle `gamma_3` between the
@@ -445,8 +473,16 @@ mod tests {
     fn effective_shank_matches_law_of_cosines() {
         let [f, _, h, _] = geometries();
         // Front: l3 0.0225, l4 0.0145, alpha 23 deg.
-        assert!((f.effective_shank() - 0.036_292).abs() < 1e-6, "{}", f.effective_shank());
-        assert!((h.effective_shank() - 0.041_426).abs() < 1e-6, "{}", h.effective_shank());
+        assert!(
+            (f.effective_shank() - 0.036_292).abs() < 1e-6,
+            "{}",
+            f.effective_shank()
+        );
+        assert!(
+            (h.effective_shank() - 0.041_426).abs() < 1e-6,
+            "{}",
+            h.effective_shank()
+        );
         // beta by the law of cosines.
         let fb = ((0.0225f64.powi(2) + f.effective_shank().powi(2) - 0.0145f64.powi(2))
             / (2.0 * 0.0225 * f.effective_shank()))
@@ -479,7 +515,11 @@ mod tests {
     fn tendon_length_matches_anchor_geometry() {
         // |OB| computed from points must equal lr0 + rp q2.
         for g in geometries() {
-            let c = if g.leg().kind() == LegKind::Front { -0.045 } else { -0.05 };
+            let c = if g.leg().kind() == LegKind::Front {
+                -0.045
+            } else {
+                -0.05
+            };
             let sol = g.inverse(PlanePoint::new(0.01, c)).unwrap();
             let k = g.knee_from_joints(sol.joints);
             let psi_s = -sol.joints.hip - sol.joints.knee;
@@ -488,7 +528,11 @@ mod tests {
             let b = PlanePoint::new(k.x + l2 * psi_3.sin(), k.z - l2 * psi_3.cos());
             let ob = b.norm();
             let q2 = g.sign * (ob - g.links().lr0_m) / g.links().rp_m;
-            assert!((q2 - sol.motors.q2).abs() < 1e-9, "{q2} vs {}", sol.motors.q2);
+            assert!(
+                (q2 - sol.motors.q2).abs() < 1e-9,
+                "{q2} vs {}",
+                sol.motors.q2
+            );
         }
     }
 
@@ -497,7 +541,12 @@ mod tests {
         let [f, ..] = geometries();
         let e = f.inverse(PlanePoint::new(0.0, -0.2)).unwrap_err();
         match e {
-            KinematicsError::Unreachable { leg, distance_m, max_reach_m, .. } => {
+            KinematicsError::Unreachable {
+                leg,
+                distance_m,
+                max_reach_m,
+                ..
+            } => {
                 assert_eq!(leg, Leg::LF);
                 assert!((distance_m - 0.2).abs() < 1e-15);
                 assert!(max_reach_m < 0.07);
@@ -509,7 +558,10 @@ mod tests {
             f.inverse(PlanePoint::new(f64::NAN, 0.0)),
             Err(KinematicsError::NonFinite { .. })
         ));
-        assert!(matches!(f.inverse(PlanePoint::new(0.0, -0.001)), Err(KinematicsError::Unreachable { .. })));
+        assert!(matches!(
+            f.inverse(PlanePoint::new(0.0, -0.001)),
+            Err(KinematicsError::Unreachable { .. })
+        ));
     }
 
     #[test]

@@ -29,6 +29,7 @@ pub mod leg;
 pub mod mapping;
 pub mod model;
 pub mod policy;
+pub mod randomization;
 pub mod rollout;
 pub mod spec;
 #[cfg(feature = "testing")]

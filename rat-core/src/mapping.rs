@@ -21,7 +21,7 @@
 
 use crate::cluster::TimeCluster;
 use crate::error::{KinematicsError, SpecError};
-use crate::kinematics::{clip_motors, LegGeometry, MotorSignals, PlanePoint};
+use crate::kinematics::{LegGeometry, MotorSignals, PlanePoint, clip_motors};
 use crate::leg::{Leg, NUM_JOINTS};
 use crate::spec::{CurveSpec, EnvSpec, RobotSpec};
 use std::f64::consts::PI;
@@ -61,7 +61,11 @@ impl MotionCurve {
     /// otherwise.
     pub fn boundary_radius(&self, theta: f64) -> f64 {
         let (s, c) = theta.sin_cos();
-        let b = if s >= 0.0 { self.swing_height } else { self.stance_depth };
+        let b = if s >= 0.0 {
+            self.swing_height
+        } else {
+            self.stance_depth
+        };
         let a = self.half_length;
         a * b / ((b * c).powi(2) + (a * s).powi(2)).sqrt()
     }
@@ -70,7 +74,10 @@ impl MotionCurve {
     pub fn direction(&self, theta: f64) -> PlanePoint {
         let (s, c) = theta.sin_cos();
         let (x, z) = (-c, s);
-        PlanePoint::new(x * self.cos_tilt + z * self.sin_tilt, -x * self.sin_tilt + z * self.cos_tilt)
+        PlanePoint::new(
+            x * self.cos_tilt + z * self.sin_tilt,
+            -x * self.sin_tilt + z * self.cos_tilt,
+        )
     }
 
     /// Eq. 4 and 7: the foot target for phase `theta` and radius ratio `a` (m).
@@ -139,7 +146,14 @@ impl ActionMapper {
         let cluster = env
             .gait
             .time_cluster(robot.simulation.timestep_s)
-            .map_err(|e| SpecError::invalid("env", "gait.timing", format!("{:?}", env.gait.timing), e.to_string()))?;
+            .map_err(|e| {
+                SpecError::invalid(
+                    "env",
+                    "gait.timing",
+                    format!("{:?}", env.gait.timing),
+                    e.to_string(),
+                )
+            })?;
         let n = cluster.steps_per_cycle();
         let scale = env.curves.radius_scale;
         let mut legs = Vec::with_capacity(4);
@@ -151,13 +165,18 @@ impl ActionMapper {
                 .map(|k| {
                     let th = phase(u64::from(k), n, phi);
                     let d = curve.direction(th);
-                    CurveSample { dir_x: d.x, dir_z: d.z, radius: scale * curve.boundary_radius(th) }
+                    CurveSample {
+                        dir_x: d.x,
+                        dir_z: d.z,
+                        radius: scale * curve.boundary_radius(th),
+                    }
                 })
                 .collect();
             for (k, s) in table.iter().enumerate() {
                 let c = curve.centre();
                 for a in [0.0, 1.0] {
-                    let p = PlanePoint::new(c.x + a * s.radius * s.dir_x, c.z + a * s.radius * s.dir_z);
+                    let p =
+                        PlanePoint::new(c.x + a * s.radius * s.dir_x, c.z + a * s.radius * s.dir_z);
                     if let Err(e) = geometry.inverse(p) {
                         return Err(SpecError::invalid(
                             "env",
@@ -168,11 +187,20 @@ impl ActionMapper {
                     }
                 }
             }
-            legs.push(LegMapper { geometry, curve, table });
+            legs.push(LegMapper {
+                geometry,
+                curve,
+                table,
+            });
         }
         let legs: [LegMapper; 4] = legs.try_into().expect("four legs");
         let [lo, hi] = robot.servo.command_range_rad;
-        Ok(ActionMapper { legs, cluster, command_range: (lo, hi), radius_scale: scale })
+        Ok(ActionMapper {
+            legs,
+            cluster,
+            command_range: (lo, hi),
+            radius_scale: scale,
+        })
     }
 
     /// The time-cluster layout.
@@ -257,7 +285,11 @@ impl ActionMapper {
         let g = &self.legs[i].geometry;
         let sol = g.inverse(p)?;
         let (m, n) = clip_motors(sol.motors, self.command_range.0, self.command_range.1);
-        let joints = if n == 0 { sol.joints } else { g.motors_to_joints(m).joints };
+        let joints = if n == 0 {
+            sol.joints
+        } else {
+            g.motors_to_joints(m).joints
+        };
         out.targets[2 * i] = joints.hip;
         out.targets[2 * i + 1] = joints.knee;
         out.motors[i] = m;
@@ -274,7 +306,10 @@ impl ActionMapper {
         for leg in Leg::ALL {
             let i = leg.index();
             let (m, n) = clip_motors(
-                MotorSignals { q1: motors[2 * i], q2: motors[2 * i + 1] },
+                MotorSignals {
+                    q1: motors[2 * i],
+                    q2: motors[2 * i + 1],
+                },
                 self.command_range.0,
                 self.command_range.1,
             );
@@ -311,7 +346,11 @@ mod tests {
                 let (s, co) = cs.tilt_deg.to_radians().sin_cos();
                 let (dx, dz) = (p.x - c.x, p.z - c.z);
                 let (x, z) = (dx * co - dz * s, dx * s + dz * co);
-                let b = if z >= 0.0 { cs.swing_height_m } else { cs.stance_depth_m };
+                let b = if z >= 0.0 {
+                    cs.swing_height_m
+                } else {
+                    cs.stance_depth_m
+                };
                 let e = (x / cs.half_length_m).powi(2) + (z / b).powi(2);
                 assert!((e - 1.0).abs() < 1e-9, "{leg} k={k}: {e}");
             }
@@ -338,7 +377,10 @@ mod tests {
                 let th = 2.0 * PI * i as f64 / 10_000.0;
                 let p = m.curve(leg).point(th, 1.0);
                 let s = m.geometry(leg).inverse(p).unwrap();
-                assert!(s.motors.q1.abs() < hi && s.motors.q2.abs() < hi, "{leg} theta={th}");
+                assert!(
+                    s.motors.q1.abs() < hi && s.motors.q2.abs() < hi,
+                    "{leg} theta={th}"
+                );
             }
         }
         assert_eq!(m.map(17, [1.0; 4]).unwrap().clipped, 0);
@@ -389,7 +431,10 @@ mod tests {
         let m = ActionMapper::new(&RobotSpec::shipped(), &env).unwrap();
         let n = m.cluster().steps_per_cycle() as u64;
         let clipped: u32 = (0..n).map(|k| m.map(k, [1.0; 4]).unwrap().clipped).sum();
-        assert!(clipped > 0, "the 9 cm / 1.5 cm curve exceeds the hind motor range somewhere");
+        assert!(
+            clipped > 0,
+            "the 9 cm / 1.5 cm curve exceeds the hind motor range somewhere"
+        );
     }
 
     #[test]
@@ -398,11 +443,18 @@ mod tests {
         let s = m.stand().unwrap();
         for leg in Leg::ALL {
             let g = m.geometry(leg);
-            let j = crate::kinematics::JointAngles { hip: s.targets[2 * leg.index()], knee: s.targets[2 * leg.index() + 1] };
+            let j = crate::kinematics::JointAngles {
+                hip: s.targets[2 * leg.index()],
+                knee: s.targets[2 * leg.index() + 1],
+            };
             let p = g.foot_from_joints(j);
             let c = m.curve(leg).centre();
             assert!((p.x - c.x).abs() < 1e-12 && (p.z - c.z).abs() < 1e-12);
-            let expected_z = if leg.kind() == LegKind::Front { -0.045 } else { -0.05 };
+            let expected_z = if leg.kind() == LegKind::Front {
+                -0.045
+            } else {
+                -0.05
+            };
             assert_eq!(c.z, expected_z);
         }
     }
@@ -412,8 +464,16 @@ mod tests {
         let m = mapper();
         let (t, n) = m.motors_to_targets(&[3.0, 0.0, 0.0, 0.0, 0.0, 0.0, -3.0, 0.0]);
         assert_eq!(n, 2);
-        assert!((t[0] + 1.57).abs() < 1e-12, "front hip = -q1 clipped: {}", t[0]);
-        assert!((t[6] + 1.57).abs() < 1e-12, "hind hip = q1 (negated signals) clipped: {}", t[6]);
+        assert!(
+            (t[0] + 1.57).abs() < 1e-12,
+            "front hip = -q1 clipped: {}",
+            t[0]
+        );
+        assert!(
+            (t[6] + 1.57).abs() < 1e-12,
+            "hind hip = q1 (negated signals) clipped: {}",
+            t[6]
+        );
     }
 
     #[test]

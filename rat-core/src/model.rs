@@ -17,7 +17,7 @@
 
 use crate::error::SpecError;
 use crate::kinematics::{JointAngles, LegGeometry, MotorSignals};
-use crate::leg::{joint_index, JointKind, Leg, NUM_JOINTS};
+use crate::leg::{JointKind, Leg, NUM_JOINTS, joint_index};
 use crate::spec::{Friction, RobotSpec, Shape};
 use nalgebra::{Matrix3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
 
@@ -174,17 +174,29 @@ pub struct RobotModel {
 fn solid_inertia(shape: &GeomShape, m: f64) -> Matrix3<f64> {
     match *shape {
         GeomShape::Box { half_extents: h } => {
-            let (x, y, z) = ((2.0 * h.x).powi(2), (2.0 * h.y).powi(2), (2.0 * h.z).powi(2));
-            Matrix3::from_diagonal(&Vector3::new(m * (y + z) / 12.0, m * (x + z) / 12.0, m * (x + y) / 12.0))
+            let (x, y, z) = (
+                (2.0 * h.x).powi(2),
+                (2.0 * h.y).powi(2),
+                (2.0 * h.z).powi(2),
+            );
+            Matrix3::from_diagonal(&Vector3::new(
+                m * (y + z) / 12.0,
+                m * (x + z) / 12.0,
+                m * (x + y) / 12.0,
+            ))
         }
         GeomShape::Sphere { radius: r } => Matrix3::from_diagonal_element(0.4 * m * r * r),
-        GeomShape::Capsule { radius: r, half_length: h } => {
+        GeomShape::Capsule {
+            radius: r,
+            half_length: h,
+        } => {
             let vc = std::f64::consts::PI * r * r * 2.0 * h;
             let vs = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
             let mc = m * vc / (vc + vs);
             let ms = m - mc;
             let axial = mc * r * r / 2.0 + ms * 0.4 * r * r;
-            let lateral = mc * (r * r / 4.0 + (2.0 * h).powi(2) / 12.0) + ms * (0.4 * r * r + h * h + 0.75 * h * r);
+            let lateral = mc * (r * r / 4.0 + (2.0 * h).powi(2) / 12.0)
+                + ms * (0.4 * r * r + h * h + 0.75 * h * r);
             Matrix3::from_diagonal(&Vector3::new(lateral, lateral, axial))
         }
     }
@@ -220,7 +232,10 @@ fn capsule_between(
     let d = b - a;
     GeomModel {
         name,
-        shape: GeomShape::Capsule { radius, half_length: d.norm() / 2.0 },
+        shape: GeomShape::Capsule {
+            radius,
+            half_length: d.norm() / 2.0,
+        },
         position: (a + b) / 2.0,
         rotation: z_to(d),
         mass_kg,
@@ -233,7 +248,11 @@ fn capsule_between(
 /// Mass, centre of mass and inertia about it of a set of geoms (uniform density per geom).
 fn composite(geoms: &[GeomModel]) -> (f64, Vector3<f64>, Matrix3<f64>) {
     let m: f64 = geoms.iter().map(|g| g.mass_kg).sum();
-    let com = geoms.iter().map(|g| g.position * g.mass_kg).sum::<Vector3<f64>>() / m;
+    let com = geoms
+        .iter()
+        .map(|g| g.position * g.mass_kg)
+        .sum::<Vector3<f64>>()
+        / m;
     let mut inertia = Matrix3::zeros();
     for g in geoms {
         let r = g.rotation.to_rotation_matrix();
@@ -259,12 +278,24 @@ impl RobotModel {
             .iter()
             .map(|p| {
                 let (shape, rotation) = match p.shape {
-                    Shape::Box { half_extents_m } => {
-                        (GeomShape::Box { half_extents: Vector3::from(half_extents_m) }, UnitQuaternion::identity())
-                    }
-                    Shape::Sphere { radius_m } => (GeomShape::Sphere { radius: radius_m }, UnitQuaternion::identity()),
-                    Shape::CapsuleX { radius_m, half_length_m } => (
-                        GeomShape::Capsule { radius: radius_m, half_length: half_length_m },
+                    Shape::Box { half_extents_m } => (
+                        GeomShape::Box {
+                            half_extents: Vector3::from(half_extents_m),
+                        },
+                        UnitQuaternion::identity(),
+                    ),
+                    Shape::Sphere { radius_m } => (
+                        GeomShape::Sphere { radius: radius_m },
+                        UnitQuaternion::identity(),
+                    ),
+                    Shape::CapsuleX {
+                        radius_m,
+                        half_length_m,
+                    } => (
+                        GeomShape::Capsule {
+                            radius: radius_m,
+                            half_length: half_length_m,
+                        },
                         z_to(Vector3::x()),
                     ),
                 };
@@ -280,9 +311,15 @@ impl RobotModel {
                 }
             })
             .collect();
-        let geometry = Leg::ALL.map(|leg| spec.geometry(leg)).into_iter().collect::<Result<Vec<_>, _>>()?;
+        let geometry = Leg::ALL
+            .map(|leg| spec.geometry(leg))
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()?;
         let geometry: [LegGeometry; 4] = geometry.try_into().expect("four legs");
-        let (lo, hi) = (spec.servo.command_range_rad[0], spec.servo.command_range_rad[1]);
+        let (lo, hi) = (
+            spec.servo.command_range_rad[0],
+            spec.servo.command_range_rad[1],
+        );
         let mut bodies = vec![];
         let mut joints = vec![];
         let mut feet = vec![];
@@ -295,7 +332,9 @@ impl RobotModel {
             for k in 1..=2 {
                 trunk_geoms.push(GeomModel {
                     name: format!("{leg}_servo{k}"),
-                    shape: GeomShape::Box { half_extents: Vector3::new(0.006, 0.004, 0.006) },
+                    shape: GeomShape::Box {
+                        half_extents: Vector3::new(0.006, 0.004, 0.006),
+                    },
                     position: hip - Vector3::new(0.0, leg.side_sign() * 0.006 * k as f64, 0.0),
                     rotation: UnitQuaternion::identity(),
                     mass_kg: d.servo_mass_kg,
@@ -327,20 +366,50 @@ impl RobotModel {
                 c.body_friction,
                 None,
             );
-            let foot_geom =
-                capsule_between(format!("{leg}_foot"), ankle, tip, c.foot_radius_m, d.foot_mass_kg, c.foot_friction, Some(leg));
+            let foot_geom = capsule_between(
+                format!("{leg}_foot"),
+                ankle,
+                tip,
+                c.foot_radius_m,
+                d.foot_mass_kg,
+                c.foot_friction,
+                Some(leg),
+            );
             // Joint ranges: the motor box mapped through the transmission.
             let hip_range = {
-                let a = g.motors_to_joints(MotorSignals { q1: lo, q2: 0.0 }).joints.hip;
-                let b = g.motors_to_joints(MotorSignals { q1: hi, q2: 0.0 }).joints.hip;
+                let a = g
+                    .motors_to_joints(MotorSignals { q1: lo, q2: 0.0 })
+                    .joints
+                    .hip;
+                let b = g
+                    .motors_to_joints(MotorSignals { q1: hi, q2: 0.0 })
+                    .joints
+                    .hip;
                 (a.min(b), a.max(b))
             };
             let knee_range = {
-                let a = g.motors_to_joints(MotorSignals { q1: 0.0, q2: lo }).joints.knee;
-                let b = g.motors_to_joints(MotorSignals { q1: 0.0, q2: hi }).joints.knee;
+                let a = g
+                    .motors_to_joints(MotorSignals { q1: 0.0, q2: lo })
+                    .joints
+                    .knee;
+                let b = g
+                    .motors_to_joints(MotorSignals { q1: 0.0, q2: hi })
+                    .joints
+                    .knee;
                 (a.min(b), a.max(b))
             };
-            leg_bodies.push((leg, hip, l1, thigh_geom, shank_geom, foot_geom, tip, hip_range, knee_range, d.kp_nm_per_rad));
+            leg_bodies.push((
+                leg,
+                hip,
+                l1,
+                thigh_geom,
+                shank_geom,
+                foot_geom,
+                tip,
+                hip_range,
+                knee_range,
+                d.kp_nm_per_rad,
+            ));
         }
         let (m, com, inertia) = composite(&trunk_geoms);
         bodies.push(BodyModel {
@@ -354,7 +423,9 @@ impl RobotModel {
             geoms: trunk_geoms,
         });
         let s = &spec.servo;
-        for (leg, hip, l1, thigh_geom, shank_geom, foot_geom, tip, hip_range, knee_range, kp) in leg_bodies {
+        for (leg, hip, l1, thigh_geom, shank_geom, foot_geom, tip, hip_range, knee_range, kp) in
+            leg_bodies
+        {
             let thigh = bodies.len();
             let (m, com, inertia) = composite(std::slice::from_ref(&thigh_geom));
             bodies.push(BodyModel {
@@ -380,12 +451,25 @@ impl RobotModel {
                 inertia,
                 geoms,
             });
-            feet.push(FootModel { leg, body: shank, geom: 1, tip });
-            for (kind, parent, child, range) in
-                [(JointKind::Hip, 0, thigh, hip_range), (JointKind::Knee, thigh, shank, knee_range)]
-            {
+            feet.push(FootModel {
+                leg,
+                body: shank,
+                geom: 1,
+                tip,
+            });
+            for (kind, parent, child, range) in [
+                (JointKind::Hip, 0, thigh, hip_range),
+                (JointKind::Knee, thigh, shank, knee_range),
+            ] {
                 joints.push(JointModel {
-                    name: format!("{leg}_{}", if kind == JointKind::Hip { "hip" } else { "knee" }),
+                    name: format!(
+                        "{leg}_{}",
+                        if kind == JointKind::Hip {
+                            "hip"
+                        } else {
+                            "knee"
+                        }
+                    ),
                     leg,
                     kind,
                     parent,
@@ -421,7 +505,10 @@ impl RobotModel {
 
     /// Joint angles of `leg` from a full joint vector.
     pub fn leg_joints(q: &[f64; NUM_JOINTS], leg: Leg) -> JointAngles {
-        JointAngles { hip: q[2 * leg.index()], knee: q[2 * leg.index() + 1] }
+        JointAngles {
+            hip: q[2 * leg.index()],
+            knee: q[2 * leg.index() + 1],
+        }
     }
 
     /// Position of every body frame in the trunk frame for joint angles `q` (m), with each body's
@@ -474,22 +561,43 @@ mod tests {
             let (p, _) = b.principal_inertia();
             assert!(p.iter().all(|v| *v > 0.0), "{}: {p:?}", b.name);
             // Triangle inequality of principal moments.
-            assert!(p[0] + p[1] >= p[2] - 1e-15 && p[1] + p[2] >= p[0] - 1e-15 && p[0] + p[2] >= p[1] - 1e-15);
+            assert!(
+                p[0] + p[1] >= p[2] - 1e-15
+                    && p[1] + p[2] >= p[0] - 1e-15
+                    && p[0] + p[2] >= p[1] - 1e-15
+            );
         }
     }
 
     #[test]
     fn box_inertia_matches_closed_form() {
-        let i = solid_inertia(&GeomShape::Box { half_extents: Vector3::new(0.048, 0.0115, 0.025) }, 0.15);
+        let i = solid_inertia(
+            &GeomShape::Box {
+                half_extents: Vector3::new(0.048, 0.0115, 0.025),
+            },
+            0.15,
+        );
         assert!((i[(0, 0)] - 0.15 * (0.023f64.powi(2) + 0.05f64.powi(2)) / 12.0).abs() < 1e-15);
     }
 
     #[test]
     fn capsule_tends_to_rod_and_sphere() {
         // Very long thin capsule ~ rod m L^2 / 12.
-        let i = solid_inertia(&GeomShape::Capsule { radius: 1e-6, half_length: 0.5 }, 1.0);
+        let i = solid_inertia(
+            &GeomShape::Capsule {
+                radius: 1e-6,
+                half_length: 0.5,
+            },
+            1.0,
+        );
         assert!((i[(0, 0)] - 1.0 / 12.0).abs() < 1e-5);
-        let i = solid_inertia(&GeomShape::Capsule { radius: 0.1, half_length: 0.0 }, 1.0);
+        let i = solid_inertia(
+            &GeomShape::Capsule {
+                radius: 0.1,
+                half_length: 0.0,
+            },
+            1.0,
+        );
         assert!((i[(0, 0)] - 0.4 * 0.01).abs() < 1e-12);
     }
 
@@ -498,9 +606,16 @@ mod tests {
         let m = model();
         let spec = RobotSpec::shipped();
         let mut q = [0.0; NUM_JOINTS];
-        let targets = [PlanePoint::new(0.02, -0.04), PlanePoint::new(-0.01, -0.05), PlanePoint::new(0.0, -0.05), PlanePoint::new(0.025, -0.047)];
+        let targets = [
+            PlanePoint::new(0.02, -0.04),
+            PlanePoint::new(-0.01, -0.05),
+            PlanePoint::new(0.0, -0.05),
+            PlanePoint::new(0.025, -0.047),
+        ];
         for leg in Leg::ALL {
-            let s = m.geometry[leg.index()].inverse(targets[leg.index()]).unwrap();
+            let s = m.geometry[leg.index()]
+                .inverse(targets[leg.index()])
+                .unwrap();
             q[2 * leg.index()] = s.joints.hip;
             q[2 * leg.index() + 1] = s.joints.knee;
         }
@@ -509,7 +624,10 @@ mod tests {
             let hip = Vector3::from(spec.hip_position(leg));
             let f = feet[leg.index()] - hip;
             let t = targets[leg.index()];
-            assert!((f.x - t.x).abs() < 1e-12 && (f.z - t.z).abs() < 1e-12 && f.y.abs() < 1e-12, "{leg}: {f:?}");
+            assert!(
+                (f.x - t.x).abs() < 1e-12 && (f.z - t.z).abs() < 1e-12 && f.y.abs() < 1e-12,
+                "{leg}: {f:?}"
+            );
         }
     }
 
@@ -528,12 +646,23 @@ mod tests {
     fn joint_ranges_contain_the_stand_pose() {
         let m = model();
         for leg in Leg::ALL {
-            let c = if leg.kind() == crate::leg::LegKind::Front { -0.045 } else { -0.05 };
-            let s = m.geometry[leg.index()].inverse(PlanePoint::new(0.0, c)).unwrap();
+            let c = if leg.kind() == crate::leg::LegKind::Front {
+                -0.045
+            } else {
+                -0.05
+            };
+            let s = m.geometry[leg.index()]
+                .inverse(PlanePoint::new(0.0, c))
+                .unwrap();
             let hip = &m.joints[2 * leg.index()];
             let knee = &m.joints[2 * leg.index() + 1];
             assert!(hip.range_rad.0 < s.joints.hip && s.joints.hip < hip.range_rad.1);
-            assert!(knee.range_rad.0 < s.joints.knee && s.joints.knee < knee.range_rad.1, "{leg} {:?} {}", knee.range_rad, s.joints.knee);
+            assert!(
+                knee.range_rad.0 < s.joints.knee && s.joints.knee < knee.range_rad.1,
+                "{leg} {:?} {}",
+                knee.range_rad,
+                s.joints.knee
+            );
         }
     }
 }

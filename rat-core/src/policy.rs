@@ -41,7 +41,12 @@ impl<P: Policy + ?Sized> Policy for Box<P> {
 ///
 /// # Errors
 /// [`PolicyError::ObservationLength`] or [`PolicyError::ActionLength`].
-pub fn check_buffers(policy: &str, space: ActionSpace, observation: &[f64], action: &[f64]) -> Result<(), PolicyError> {
+pub fn check_buffers(
+    policy: &str,
+    space: ActionSpace,
+    observation: &[f64],
+    action: &[f64],
+) -> Result<(), PolicyError> {
     if observation.len() != space.observation_dim() {
         return Err(PolicyError::ObservationLength {
             policy: policy.to_string(),
@@ -50,7 +55,11 @@ pub fn check_buffers(policy: &str, space: ActionSpace, observation: &[f64], acti
         });
     }
     if action.len() != space.action_dim() {
-        return Err(PolicyError::ActionLength { policy: policy.to_string(), expected: space.action_dim(), got: action.len() });
+        return Err(PolicyError::ActionLength {
+            policy: policy.to_string(),
+            expected: space.action_dim(),
+            got: action.len(),
+        });
     }
     Ok(())
 }

@@ -99,7 +99,11 @@ pub fn rollout<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy + ?Sized
         policy.act(&obs, &mut action)?;
         for (index, a) in action.iter_mut().enumerate() {
             if !a.is_finite() {
-                return Err(PolicyError::NonFinite { policy: policy.name().to_string(), index }.into());
+                return Err(PolicyError::NonFinite {
+                    policy: policy.name().to_string(),
+                    index,
+                }
+                .into());
             }
             let c = a.clamp(low, high);
             summary.clipped_action_components += u64::from(c != *a);
@@ -132,7 +136,8 @@ pub fn rollout<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy + ?Sized
     }
     let weight = env.model().total_mass_kg() * env.model().gravity_mps2;
     if summary.distance_m > 1e-6 && weight > 0.0 {
-        summary.cost_of_transport = Some(summary.mechanical_energy_j / (weight * summary.distance_m));
+        summary.cost_of_transport =
+            Some(summary.mechanical_energy_j / (weight * summary.distance_m));
     }
     Ok(summary)
 }

@@ -11,7 +11,7 @@
 use crate::backend::{InitialState, PhysicsBackend, SensorFrame};
 use crate::env::Env;
 use crate::error::BackendError;
-use crate::leg::{joint_index, JointKind, Leg, NUM_JOINTS};
+use crate::leg::{JointKind, Leg, joint_index};
 use crate::spec::{EnvSpec, Scene};
 use nalgebra::Vector3;
 use std::fmt;
@@ -27,7 +27,11 @@ pub struct ConformanceFailure {
 
 impl fmt::Display for ConformanceFailure {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "conformance check `{}` failed: {}", self.check, self.detail)
+        write!(
+            f,
+            "conformance check `{}` failed: {}",
+            self.check, self.detail
+        )
     }
 }
 
@@ -36,7 +40,10 @@ impl std::error::Error for ConformanceFailure {}
 type Outcome = Result<(), ConformanceFailure>;
 
 fn fail(check: &'static str, detail: impl Into<String>) -> ConformanceFailure {
-    ConformanceFailure { check, detail: detail.into() }
+    ConformanceFailure {
+        check,
+        detail: detail.into(),
+    }
 }
 
 fn backend_err(check: &'static str) -> impl Fn(BackendError) -> ConformanceFailure {
@@ -57,14 +64,20 @@ fn env_for<B: PhysicsBackend>(
 
 /// Drives `steps` physics steps of the open-loop trot (a = 1) from the seed-0 standing state,
 /// returning every sensor frame.
-fn trot_frames<B: PhysicsBackend>(check: &'static str, env: &mut Env<B>, steps: u64) -> Result<Vec<SensorFrame>, ConformanceFailure> {
+fn trot_frames<B: PhysicsBackend>(
+    check: &'static str,
+    env: &mut Env<B>,
+    steps: u64,
+) -> Result<Vec<SensorFrame>, ConformanceFailure> {
     let init = env.initial_state(0);
     let mapper = env.mapper().clone();
     let b = env.backend_mut();
     b.reset(&init).map_err(backend_err(check))?;
     let mut frames = Vec::with_capacity(steps as usize);
     for k in 0..steps {
-        let m = mapper.map(k, [1.0; 4]).map_err(|e| fail(check, e.to_string()))?;
+        let m = mapper
+            .map(k, [1.0; 4])
+            .map_err(|e| fail(check, e.to_string()))?;
         b.set_joint_targets(&m.targets);
         b.step().map_err(backend_err(check))?;
         frames.push(b.sensors().map_err(backend_err(check))?);
@@ -73,20 +86,30 @@ fn trot_frames<B: PhysicsBackend>(check: &'static str, env: &mut Env<B>, steps: 
 }
 
 fn first_difference(a: &[SensorFrame], b: &[SensorFrame]) -> Option<usize> {
-    a.iter().zip(b).position(|(x, y)| format!("{x:?}") != format!("{y:?}"))
+    a.iter()
+        .zip(b)
+        .position(|(x, y)| format!("{x:?}") != format!("{y:?}"))
 }
 
 /// Same initial state and same targets give a bit-identical trajectory in two fresh backends.
 ///
 /// # Errors
 /// [`ConformanceFailure`] naming the first differing step.
-pub fn determinism<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendError>) -> Outcome {
+pub fn determinism<B: PhysicsBackend>(
+    build: impl Fn(&Scene) -> Result<B, BackendError>,
+) -> Outcome {
     const C: &str = "determinism";
     let a = trot_frames(C, &mut env_for(C, "planks", &build)?, 400)?;
     let b = trot_frames(C, &mut env_for(C, "planks", &build)?, 400)?;
     match first_difference(&a, &b) {
         None => Ok(()),
-        Some(k) => Err(fail(C, format!("runs differ from physics step {k}: {:?} vs {:?}", a[k], b[k]))),
+        Some(k) => Err(fail(
+            C,
+            format!(
+                "runs differ from physics step {k}: {:?} vs {:?}",
+                a[k], b[k]
+            ),
+        )),
     }
 }
 
@@ -94,7 +117,9 @@ pub fn determinism<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, Backen
 ///
 /// # Errors
 /// [`ConformanceFailure`] with the offending value.
-pub fn sensors_finite<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendError>) -> Outcome {
+pub fn sensors_finite<B: PhysicsBackend>(
+    build: impl Fn(&Scene) -> Result<B, BackendError>,
+) -> Outcome {
     const C: &str = "sensors_finite";
     let mut env = env_for(C, "flat", &build)?;
     for (k, f) in trot_frames(C, &mut env, 1000)?.iter().enumerate() {
@@ -102,11 +127,20 @@ pub fn sensors_finite<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, Bac
             return Err(fail(C, format!("step {k}: {r}")));
         }
         if (f.orientation.norm() - 1.0).abs() > 1e-6 {
-            return Err(fail(C, format!("step {k}: orientation quaternion has norm {}", f.orientation.norm())));
+            return Err(fail(
+                C,
+                format!(
+                    "step {k}: orientation quaternion has norm {}",
+                    f.orientation.norm()
+                ),
+            ));
         }
         let t = (k + 1) as f64 * env.backend().timestep();
         if (f.sim_time_s - t).abs() > 1e-9 {
-            return Err(fail(C, format!("step {k}: sim time {} s, expected {t} s", f.sim_time_s)));
+            return Err(fail(
+                C,
+                format!("step {k}: sim time {} s, expected {t} s", f.sim_time_s),
+            ));
         }
     }
     Ok(())
@@ -133,19 +167,34 @@ pub fn standing<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendEr
     }
     let h = f.imu_position_world.z;
     if !(0.058..=0.070).contains(&h) {
-        return Err(fail(C, format!("IMU height after 2 s standing is {h:.4} m, expected 0.064 +- 0.006 m")));
+        return Err(fail(
+            C,
+            format!("IMU height after 2 s standing is {h:.4} m, expected 0.064 +- 0.006 m"),
+        ));
     }
     let drift = (heights[999] - heights[749]).abs() / 0.5;
     if drift > 2e-3 {
-        return Err(fail(C, format!("IMU height still changes at {drift:.5} m/s after 1.5 s")));
+        return Err(fail(
+            C,
+            format!("IMU height still changes at {drift:.5} m/s after 1.5 s"),
+        ));
     }
     if f.imu_velocity_world().norm() > 5e-3 {
-        return Err(fail(C, format!("standing robot moves at {:.5} m/s", f.imu_velocity_world().norm())));
+        return Err(fail(
+            C,
+            format!(
+                "standing robot moves at {:.5} m/s",
+                f.imu_velocity_world().norm()
+            ),
+        ));
     }
-    if let Some(c) = f.foot_contacts {
-        if c != [true; 4] {
-            return Err(fail(C, format!("standing robot reports foot contacts {c:?}")));
-        }
+    if let Some(c) = f.foot_contacts
+        && c != [true; 4]
+    {
+        return Err(fail(
+            C,
+            format!("standing robot reports foot contacts {c:?}"),
+        ));
     }
     Ok(())
 }
@@ -154,17 +203,21 @@ pub fn standing<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendEr
 ///
 /// # Errors
 /// [`ConformanceFailure`] naming the first differing step.
-pub fn snapshot_round_trip<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendError>) -> Outcome {
+pub fn snapshot_round_trip<B: PhysicsBackend>(
+    build: impl Fn(&Scene) -> Result<B, BackendError>,
+) -> Outcome {
     const C: &str = "snapshot_round_trip";
     let mut env = env_for(C, "logs", &build)?;
     trot_frames(C, &mut env, 300)?;
     let mapper = env.mapper().clone();
     let b = env.backend_mut();
     let snap = b.snapshot().map_err(backend_err(C))?;
-    let mut run = |b: &mut B| -> Result<Vec<SensorFrame>, ConformanceFailure> {
+    let run = |b: &mut B| -> Result<Vec<SensorFrame>, ConformanceFailure> {
         let mut out = vec![];
         for k in 300..600 {
-            let m = mapper.map(k, [0.8, 1.0, 0.9, 1.0]).map_err(|e| fail(C, e.to_string()))?;
+            let m = mapper
+                .map(k, [0.8, 1.0, 0.9, 1.0])
+                .map_err(|e| fail(C, e.to_string()))?;
             b.set_joint_targets(&m.targets);
             b.step().map_err(backend_err(C))?;
             out.push(b.sensors().map_err(backend_err(C))?);
@@ -176,11 +229,21 @@ pub fn snapshot_round_trip<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B
     let second = run(b)?;
     match first_difference(&first, &second) {
         None => Ok(()),
-        Some(k) => Err(fail(C, format!("continuation after restore differs at step {k}: {:?} vs {:?}", first[k], second[k]))),
+        Some(k) => Err(fail(
+            C,
+            format!(
+                "continuation after restore differs at step {k}: {:?} vs {:?}",
+                first[k], second[k]
+            ),
+        )),
     }
 }
 
-fn airborne<B: PhysicsBackend>(check: &'static str, env: &mut Env<B>, height_m: f64) -> Result<InitialState, ConformanceFailure> {
+fn airborne<B: PhysicsBackend>(
+    check: &'static str,
+    env: &mut Env<B>,
+    height_m: f64,
+) -> Result<InitialState, ConformanceFailure> {
     let mut init = env.initial_state(0);
     init.body_position_m.z = height_m;
     env.backend_mut().reset(&init).map_err(backend_err(check))?;
@@ -211,14 +274,23 @@ pub fn free_fall<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendE
     let drop = init.body_position_m.z - f.imu_position_world.z;
     let (ev, ed) = (-g * t, 0.5 * g * t * t);
     if ((vz - ev) / ev).abs() > 0.02 {
-        return Err(fail(C, format!("vertical velocity after {t:.3} s is {vz:.4} m/s, expected {ev:.4} m/s (2 %)")));
+        return Err(fail(
+            C,
+            format!("vertical velocity after {t:.3} s is {vz:.4} m/s, expected {ev:.4} m/s (2 %)"),
+        ));
     }
     if ((drop - ed) / ed).abs() > 0.02 {
-        return Err(fail(C, format!("drop after {t:.3} s is {drop:.4} m, expected {ed:.4} m (2 %)")));
+        return Err(fail(
+            C,
+            format!("drop after {t:.3} s is {drop:.4} m, expected {ed:.4} m (2 %)"),
+        ));
     }
     let lateral = Vector3::new(f.imu_velocity_world().x, f.imu_velocity_world().y, 0.0).norm();
     if lateral > 0.05 {
-        return Err(fail(C, format!("free fall picked up {lateral:.4} m/s of horizontal velocity")));
+        return Err(fail(
+            C,
+            format!("free fall picked up {lateral:.4} m/s of horizontal velocity"),
+        ));
     }
     Ok(())
 }
@@ -241,7 +313,13 @@ pub fn servo_step<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, Backend
     for (j, t) in targets.iter().enumerate() {
         let (lo, hi) = model.joints[j].range_rad;
         if *t < lo || *t > hi {
-            return Err(fail(C, format!("test target {t} of {} outside its range", model.joints[j].name)));
+            return Err(fail(
+                C,
+                format!(
+                    "test target {t} of {} outside its range",
+                    model.joints[j].name
+                ),
+            ));
         }
     }
     let dt = env.backend().timestep();
@@ -252,12 +330,15 @@ pub fn servo_step<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, Backend
         b.step().map_err(backend_err(C))?;
         f = b.sensors().map_err(backend_err(C))?;
     }
-    for j in 0..NUM_JOINTS {
-        let err = f.joint_positions[j] - targets[j];
+    for (j, target) in targets.iter().enumerate() {
+        let err = f.joint_positions[j] - target;
         if err.abs() > 0.02 {
             return Err(fail(
                 C,
-                format!("{} at {:.4} rad after 0.15 s, target {:.4} rad (error {err:.4} rad)", model.joints[j].name, f.joint_positions[j], targets[j]),
+                format!(
+                    "{} at {:.4} rad after 0.15 s, target {target:.4} rad (error {err:.4} rad)",
+                    model.joints[j].name, f.joint_positions[j]
+                ),
             ));
         }
     }

@@ -82,7 +82,9 @@ impl std::str::FromStr for ActionSpace {
         match s {
             "hierarchical" => Ok(ActionSpace::Hierarchical),
             "joint" => Ok(ActionSpace::Joint),
-            _ => Err(format!("unknown action space `{s}`; use `hierarchical` or `joint`")),
+            _ => Err(format!(
+                "unknown action space `{s}`; use `hierarchical` or `joint`"
+            )),
         }
     }
 }
@@ -205,6 +207,47 @@ pub struct EpisodeSpec {
     pub divergence_penalty: f64,
     /// Seeded initial-state noise.
     pub init_noise: InitNoiseSpec,
+    /// IMU noise and latency seen by the observation (the reward uses the true velocity).
+    #[serde(default)]
+    pub imu: ImuNoiseSpec,
+}
+
+/// Largest IMU latency the env supports (physics steps).
+pub const MAX_IMU_LATENCY_STEPS: u32 = 64;
+
+/// Gaussian IMU noise and a fixed latency, drawn from the reset seed (all zero by default).
+///
+/// The observation's filtered velocity and gyro see each physics-step sample `latency_steps` late
+/// with white noise added; the reward keeps using the true cluster-mean velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImuNoiseSpec {
+    /// Standard deviation of the velocity noise per sample and axis (m/s).
+    pub velocity_std_mps: f64,
+    /// Standard deviation of the gyro noise per sample and axis (rad/s).
+    pub gyro_std_radps: f64,
+    /// Delay of every sample (physics steps, at most [`MAX_IMU_LATENCY_STEPS`]).
+    pub latency_steps: u32,
+}
+
+impl ImuNoiseSpec {
+    /// Checks the fields.
+    ///
+    /// # Errors
+    /// [`SpecError::Invalid`] for negative or non-finite deviations or a latency above the maximum.
+    pub fn validate(&self) -> Result<(), SpecError> {
+        check_non_negative(WHAT, "episode.imu.velocity_std_mps", self.velocity_std_mps)?;
+        check_non_negative(WHAT, "episode.imu.gyro_std_radps", self.gyro_std_radps)?;
+        if self.latency_steps > MAX_IMU_LATENCY_STEPS {
+            return Err(SpecError::invalid(
+                WHAT,
+                "episode.imu.latency_steps",
+                self.latency_steps,
+                format!("at most {MAX_IMU_LATENCY_STEPS} physics steps"),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Uniform initial-state noise drawn from the reset seed (all zero by default).
@@ -269,14 +312,30 @@ impl EnvSpec {
                 check_positive(WHAT, &format!("{f}.{k}"), v)?;
             }
             if !(c.centre_m.iter().all(|v| v.is_finite()) && c.tilt_deg.is_finite()) {
-                return Err(SpecError::invalid(WHAT, f, format!("{c:?}"), "centre and tilt must be finite"));
+                return Err(SpecError::invalid(
+                    WHAT,
+                    f,
+                    format!("{c:?}"),
+                    "centre and tilt must be finite",
+                ));
             }
         }
         check_positive(WHAT, "curves.radius_scale", self.curves.radius_scale)?;
         if !self.reward.k_vel.is_finite() {
-            return Err(SpecError::invalid(WHAT, "reward.k_vel", self.reward.k_vel, "must be finite"));
+            return Err(SpecError::invalid(
+                WHAT,
+                "reward.k_vel",
+                self.reward.k_vel,
+                "must be finite",
+            ));
         }
-        let n = self.reward.direction.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let n = self
+            .reward
+            .direction
+            .iter()
+            .map(|v| v * v)
+            .sum::<f64>()
+            .sqrt();
         if !(n.is_finite() && n > 1e-9) {
             return Err(SpecError::invalid(
                 WHAT,
@@ -286,12 +345,20 @@ impl EnvSpec {
             ));
         }
         if self.episode.max_rl_steps == 0 {
-            return Err(SpecError::invalid(WHAT, "episode.max_rl_steps", 0, "must be at least 1"));
+            return Err(SpecError::invalid(
+                WHAT,
+                "episode.max_rl_steps",
+                0,
+                "must be at least 1",
+            ));
         }
         check_non_negative(WHAT, "episode.fall_height_m", self.episode.fall_height_m)?;
         for (k, v) in [
             ("episode.fall_penalty", self.episode.fall_penalty),
-            ("episode.divergence_penalty", self.episode.divergence_penalty),
+            (
+                "episode.divergence_penalty",
+                self.episode.divergence_penalty,
+            ),
         ] {
             if !v.is_finite() {
                 return Err(SpecError::invalid(WHAT, k, v, "must be finite"));
@@ -301,7 +368,7 @@ impl EnvSpec {
         check_non_negative(WHAT, "episode.init_noise.position_xy_m", n.position_xy_m)?;
         check_non_negative(WHAT, "episode.init_noise.yaw_rad", n.yaw_rad)?;
         check_non_negative(WHAT, "episode.init_noise.joint_rad", n.joint_rad)?;
-        Ok(())
+        self.episode.imu.validate()
     }
 }
 

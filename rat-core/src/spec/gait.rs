@@ -111,7 +111,10 @@ impl GaitSpec {
     /// # Errors
     /// [`TimingError`] when the frequency, `N_div` or timestep is not positive, or eq. 9 gives no
     /// whole number of steps.
-    pub fn time_cluster(&self, timestep_s: f64) -> Result<crate::cluster::TimeCluster, TimingError> {
+    pub fn time_cluster(
+        &self,
+        timestep_s: f64,
+    ) -> Result<crate::cluster::TimeCluster, TimingError> {
         crate::cluster::TimeCluster::from_gait(self.timing, self.n_div, timestep_s)
     }
 
@@ -131,10 +134,17 @@ impl GaitSpec {
             }
         }
         if self.n_div == 0 {
-            return Err(SpecError::invalid("gait", "gait.n_div", 0, "must be at least 1"));
+            return Err(SpecError::invalid(
+                "gait",
+                "gait.n_div",
+                0,
+                "must be at least 1",
+            ));
         }
         let f = match self.timing {
-            CycleTiming::AuthorsCode { frequency_hz } | CycleTiming::Eq9 { frequency_hz } => frequency_hz,
+            CycleTiming::AuthorsCode { frequency_hz } | CycleTiming::Eq9 { frequency_hz } => {
+                frequency_hz
+            }
         };
         super::check_positive("gait", "gait.timing.frequency_hz", f)
     }

@@ -15,8 +15,8 @@ mod robot;
 mod terrain;
 
 pub use env::{
-    ActionSpace, CurveSpec, CurvesSpec, EnvSpec, EpisodeSpec, InitNoiseSpec, RewardSpec,
-    VelocityFrame,
+    ActionSpace, CurveSpec, CurvesSpec, EnvSpec, EpisodeSpec, ImuNoiseSpec, InitNoiseSpec,
+    MAX_IMU_LATENCY_STEPS, RewardSpec, VelocityFrame,
 };
 pub use gait::{CycleTiming, GaitSpec};
 pub use robot::{
@@ -44,7 +44,10 @@ impl Scene {
     /// # Errors
     /// [`SpecError::UnknownTerrain`] when `terrain` is not one of [`TerrainSpec::NAMES`].
     pub fn shipped(terrain: &str) -> Result<Scene, SpecError> {
-        Ok(Scene { robot: RobotSpec::shipped(), terrain: TerrainSpec::named(terrain)? })
+        Ok(Scene {
+            robot: RobotSpec::shipped(),
+            terrain: TerrainSpec::named(terrain)?,
+        })
     }
 }
 
@@ -61,41 +64,47 @@ pub(crate) fn parse_toml<T: DeserializeOwned>(
 }
 
 pub(crate) fn read_file(path: &Path) -> Result<String, SpecError> {
-    std::fs::read_to_string(path).map_err(|source| SpecError::Io { path: path.to_path_buf(), source })
+    std::fs::read_to_string(path).map_err(|source| SpecError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
-pub(crate) fn check_positive(
-    what: &'static str,
-    field: &str,
-    v: f64,
-) -> Result<(), SpecError> {
+pub(crate) fn check_positive(what: &'static str, field: &str, v: f64) -> Result<(), SpecError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(SpecError::invalid(what, field, v, "must be positive and finite"))
+        Err(SpecError::invalid(
+            what,
+            field,
+            v,
+            "must be positive and finite",
+        ))
     }
 }
 
-pub(crate) fn check_non_negative(
-    what: &'static str,
-    field: &str,
-    v: f64,
-) -> Result<(), SpecError> {
+pub(crate) fn check_non_negative(what: &'static str, field: &str, v: f64) -> Result<(), SpecError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(SpecError::invalid(what, field, v, "must be non-negative and finite"))
+        Err(SpecError::invalid(
+            what,
+            field,
+            v,
+            "must be non-negative and finite",
+        ))
     }
 }
 
-pub(crate) fn check_finite3(
-    what: &'static str,
-    field: &str,
-    v: [f64; 3],
-) -> Result<(), SpecError> {
+pub(crate) fn check_finite3(what: &'static str, field: &str, v: [f64; 3]) -> Result<(), SpecError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
-        Err(SpecError::invalid(what, field, format!("{v:?}"), "must be finite"))
+        Err(SpecError::invalid(
+            what,
+            field,
+            format!("{v:?}"),
+            "must be finite",
+        ))
     }
 }

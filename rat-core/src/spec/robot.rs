@@ -174,7 +174,11 @@ pub struct Friction {
 impl Friction {
     /// Pure sliding friction.
     pub const fn sliding(mu: f64) -> Self {
-        Friction { sliding: mu, torsional: 0.0, rolling: 0.0 }
+        Friction {
+            sliding: mu,
+            torsional: 0.0,
+            rolling: 0.0,
+        }
     }
 
     /// The friction of a contact pair under the max rule used by every backend.
@@ -265,16 +269,30 @@ impl RobotSpec {
     /// [`SpecError::Invalid`] naming the first offending field.
     pub fn validate(&self) -> Result<(), SpecError> {
         check_positive(WHAT, "simulation.timestep_s", self.simulation.timestep_s)?;
-        check_non_negative(WHAT, "simulation.gravity_mps2", self.simulation.gravity_mps2)?;
+        check_non_negative(
+            WHAT,
+            "simulation.gravity_mps2",
+            self.simulation.gravity_mps2,
+        )?;
         if self.trunk.parts.is_empty() {
-            return Err(SpecError::invalid(WHAT, "trunk.parts", "[]", "the trunk needs at least one part"));
+            return Err(SpecError::invalid(
+                WHAT,
+                "trunk.parts",
+                "[]",
+                "the trunk needs at least one part",
+            ));
         }
         check_finite3(WHAT, "trunk.imu_position_m", self.trunk.imu_position_m)?;
         let mut names = std::collections::HashSet::new();
         for (i, p) in self.trunk.parts.iter().enumerate() {
             let f = format!("trunk.parts[{i}]");
             if !names.insert(p.name.as_str()) {
-                return Err(SpecError::invalid(WHAT, format!("{f}.name"), &p.name, "duplicate part name"));
+                return Err(SpecError::invalid(
+                    WHAT,
+                    format!("{f}.name"),
+                    &p.name,
+                    "duplicate part name",
+                ));
             }
             check_positive(WHAT, &format!("{f}.mass_kg"), p.mass_kg)?;
             check_finite3(WHAT, &format!("{f}.position_m"), p.position_m)?;
@@ -284,8 +302,13 @@ impl RobotSpec {
                         check_positive(WHAT, &format!("{f}.shape.half_extents_m[{k}]"), *h)?;
                     }
                 }
-                Shape::Sphere { radius_m } => check_positive(WHAT, &format!("{f}.shape.radius_m"), radius_m)?,
-                Shape::CapsuleX { radius_m, half_length_m } => {
+                Shape::Sphere { radius_m } => {
+                    check_positive(WHAT, &format!("{f}.shape.radius_m"), radius_m)?
+                }
+                Shape::CapsuleX {
+                    radius_m,
+                    half_length_m,
+                } => {
                     check_positive(WHAT, &format!("{f}.shape.radius_m"), radius_m)?;
                     check_non_negative(WHAT, &format!("{f}.shape.half_length_m"), half_length_m)?;
                 }
@@ -311,7 +334,11 @@ impl RobotSpec {
         let s = &self.servo;
         check_positive(WHAT, "servo.torque_limit_nm", s.torque_limit_nm)?;
         check_non_negative(WHAT, "servo.kd_nms_per_rad", s.kd_nms_per_rad)?;
-        check_non_negative(WHAT, "servo.joint_damping_nms_per_rad", s.joint_damping_nms_per_rad)?;
+        check_non_negative(
+            WHAT,
+            "servo.joint_damping_nms_per_rad",
+            s.joint_damping_nms_per_rad,
+        )?;
         check_non_negative(WHAT, "servo.armature_kgm2", s.armature_kgm2)?;
         let [lo, hi] = s.command_range_rad;
         if !(lo.is_finite() && hi.is_finite() && lo < hi) {
@@ -323,8 +350,12 @@ impl RobotSpec {
             ));
         }
         check_positive(WHAT, "contact.foot_radius_m", self.contact.foot_radius_m)?;
-        self.contact.foot_friction.validate("contact.foot_friction")?;
-        self.contact.body_friction.validate("contact.body_friction")?;
+        self.contact
+            .foot_friction
+            .validate("contact.foot_friction")?;
+        self.contact
+            .body_friction
+            .validate("contact.body_friction")?;
         Ok(())
     }
 }
@@ -336,10 +367,19 @@ mod tests {
     #[test]
     fn shipped_spec_has_the_authors_figures() {
         let r = RobotSpec::shipped();
-        assert!((r.total_mass_kg() - 0.338).abs() < 1e-9, "{}", r.total_mass_kg());
+        assert!(
+            (r.total_mass_kg() - 0.338).abs() < 1e-9,
+            "{}",
+            r.total_mass_kg()
+        );
         let torso = r.trunk.parts.iter().find(|p| p.name == "torso").unwrap();
         assert_eq!(torso.mass_kg, 0.15);
-        assert_eq!(torso.shape, Shape::Box { half_extents_m: [0.048, 0.0115, 0.025] });
+        assert_eq!(
+            torso.shape,
+            Shape::Box {
+                half_extents_m: [0.048, 0.0115, 0.025]
+            }
+        );
         assert_eq!(r.hip_position(Leg::RF)[1], -0.0365);
         assert_eq!(r.hip_position(Leg::LH)[1], 0.0425);
         let dx = r.hip_position(Leg::LF)[0] - r.hip_position(Leg::LH)[0];
@@ -369,7 +409,10 @@ mod tests {
             other => panic!("{other}"),
         }
         let text = SHIPPED_ROBOT.replace("name = \"rat-twin\"", "name = \"rat-twin\"\nbogus = 1");
-        assert!(matches!(RobotSpec::from_toml_str(&text, "x").unwrap_err(), SpecError::Parse { .. }));
+        assert!(matches!(
+            RobotSpec::from_toml_str(&text, "x").unwrap_err(),
+            SpecError::Parse { .. }
+        ));
         let e = RobotSpec::load("/nonexistent/robot.toml").unwrap_err();
         assert!(matches!(e, SpecError::Io { .. }));
     }

@@ -73,10 +73,19 @@ pub enum TerrainShape {
 /// The shipped terrains, in display order, with their files.
 const SHIPPED: [(&str, &str); 5] = [
     ("flat", include_str!("../../../models/terrains/flat.toml")),
-    ("planks", include_str!("../../../models/terrains/planks.toml")),
-    ("uphill", include_str!("../../../models/terrains/uphill.toml")),
+    (
+        "planks",
+        include_str!("../../../models/terrains/planks.toml"),
+    ),
+    (
+        "uphill",
+        include_str!("../../../models/terrains/uphill.toml"),
+    ),
     ("logs", include_str!("../../../models/terrains/logs.toml")),
-    ("stairs", include_str!("../../../models/terrains/stairs.toml")),
+    (
+        "stairs",
+        include_str!("../../../models/terrains/stairs.toml"),
+    ),
 ];
 
 impl Obstacle {
@@ -117,7 +126,10 @@ impl Obstacle {
                 }
                 (lo, hi)
             }
-            TerrainShape::Cylinder { radius_m, half_length_m } => {
+            TerrainShape::Cylinder {
+                radius_m,
+                half_length_m,
+            } => {
                 // Radial part: (o.x + t d.x)^2 + (o.y + t d.y)^2 <= r^2.
                 let a = d.x * d.x + d.y * d.y;
                 let b = 2.0 * (o.x * d.x + o.y * d.y);
@@ -161,12 +173,14 @@ impl TerrainSpec {
     /// # Errors
     /// [`SpecError::UnknownTerrain`] listing the known names.
     pub fn named(name: &str) -> Result<TerrainSpec, SpecError> {
-        let (_, text) = SHIPPED.iter().find(|(n, _)| *n == name).ok_or_else(|| {
-            SpecError::UnknownTerrain {
-                name: name.to_string(),
-                known: Self::NAMES.iter().map(|s| s.to_string()).collect(),
-            }
-        })?;
+        let (_, text) =
+            SHIPPED
+                .iter()
+                .find(|(n, _)| *n == name)
+                .ok_or_else(|| SpecError::UnknownTerrain {
+                    name: name.to_string(),
+                    known: Self::NAMES.iter().map(|s| s.to_string()).collect(),
+                })?;
         TerrainSpec::from_toml_str(text, &format!("models/terrains/{name}.toml"))
     }
 
@@ -208,17 +222,32 @@ impl TerrainSpec {
     /// [`SpecError::Invalid`] naming the first offending field.
     pub fn validate(&self) -> Result<(), SpecError> {
         if self.name.is_empty() {
-            return Err(SpecError::invalid(WHAT, "name", "\"\"", "must not be empty"));
+            return Err(SpecError::invalid(
+                WHAT,
+                "name",
+                "\"\"",
+                "must not be empty",
+            ));
         }
         check_positive(WHAT, "friction.sliding", self.friction.sliding)?;
         if !self.finish_line_x_m.is_finite() {
-            return Err(SpecError::invalid(WHAT, "finish_line_x_m", self.finish_line_x_m, "must be finite"));
+            return Err(SpecError::invalid(
+                WHAT,
+                "finish_line_x_m",
+                self.finish_line_x_m,
+                "must be finite",
+            ));
         }
         let mut names = std::collections::HashSet::new();
         for (i, o) in self.obstacles.iter().enumerate() {
             let f = format!("obstacles[{i}]");
             if !names.insert(o.name.as_str()) {
-                return Err(SpecError::invalid(WHAT, format!("{f}.name"), &o.name, "duplicate obstacle name"));
+                return Err(SpecError::invalid(
+                    WHAT,
+                    format!("{f}.name"),
+                    &o.name,
+                    "duplicate obstacle name",
+                ));
             }
             check_finite3(WHAT, &format!("{f}.position_m"), o.position_m)?;
             check_finite3(WHAT, &format!("{f}.rpy_deg"), o.rpy_deg)?;
@@ -228,7 +257,10 @@ impl TerrainSpec {
                         check_positive(WHAT, &format!("{f}.shape.half_extents_m[{k}]"), *h)?;
                     }
                 }
-                TerrainShape::Cylinder { radius_m, half_length_m } => {
+                TerrainShape::Cylinder {
+                    radius_m,
+                    half_length_m,
+                } => {
                     check_positive(WHAT, &format!("{f}.shape.radius_m"), radius_m)?;
                     check_positive(WHAT, &format!("{f}.shape.half_length_m"), half_length_m)?;
                 }
@@ -278,14 +310,30 @@ mod tests {
     fn unknown_terrain_lists_known_ones() {
         let e = TerrainSpec::named("lava").unwrap_err();
         let msg = e.to_string();
-        assert!(msg.contains("lava") && msg.contains("planks") && msg.contains("stairs"), "{msg}");
+        assert!(
+            msg.contains("lava") && msg.contains("planks") && msg.contains("stairs"),
+            "{msg}"
+        );
     }
 
     #[test]
     fn planks_match_the_authors_scene() {
         let t = TerrainSpec::named("planks").unwrap();
-        for (x, h) in [(0.25 + 1e-9, 0.01), (0.3, 0.01), (0.36, 0.0), (0.4, 0.0), (0.44, 0.0), (0.5, 0.01), (0.7, 0.01), (0.76, 0.0)] {
-            assert!((t.height_at(x, 0.0) - h).abs() < 1e-12, "x={x}: {}", t.height_at(x, 0.0));
+        for (x, h) in [
+            (0.25 + 1e-9, 0.01),
+            (0.3, 0.01),
+            (0.36, 0.0),
+            (0.4, 0.0),
+            (0.44, 0.0),
+            (0.5, 0.01),
+            (0.7, 0.01),
+            (0.76, 0.0),
+        ] {
+            assert!(
+                (t.height_at(x, 0.0) - h).abs() < 1e-12,
+                "x={x}: {}",
+                t.height_at(x, 0.0)
+            );
         }
         // 1.6 m wide.
         assert!((t.height_at(0.5, 0.79) - 0.01).abs() < 1e-12);
@@ -322,7 +370,11 @@ mod tests {
         for k in 0..7 {
             let x = 0.3 + 0.15 * k as f64;
             let h = 0.01 * (k + 1) as f64;
-            assert!((t.height_at(x, 0.0) - h).abs() < 1e-12, "step {k}: {}", t.height_at(x, 0.0));
+            assert!(
+                (t.height_at(x, 0.0) - h).abs() < 1e-12,
+                "step {k}: {}",
+                t.height_at(x, 0.0)
+            );
         }
         assert!((t.height_at(2.0, 0.0) - 0.07).abs() < 1e-12);
         assert!(t.height_at(0.2, 0.0).abs() < 1e-12);
@@ -332,7 +384,9 @@ mod tests {
     fn invalid_terrain_is_rejected() {
         let text = "name = \"x\"\ndescription = \"\"\nfinish_line_x_m = 1.0\nfriction = { sliding = 1.0 }\n[[obstacles]]\nname = \"b\"\nposition_m = [0,0,0]\nshape = { type = \"box\", half_extents_m = [0.1, -0.1, 0.1] }\n";
         match TerrainSpec::from_toml_str(text, "x").unwrap_err() {
-            SpecError::Invalid { field, .. } => assert_eq!(field, "obstacles[0].shape.half_extents_m[1]"),
+            SpecError::Invalid { field, .. } => {
+                assert_eq!(field, "obstacles[0].shape.half_extents_m[1]")
+            }
             e => panic!("{e}"),
         }
     }

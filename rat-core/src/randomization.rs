@@ -1,0 +1,241 @@
+//! Domain randomisation: per-episode perturbations of the robot and the IMU, drawn from a seed.
+//!
+//! Specs are plain data, so randomising dynamics means sampling a perturbed [`Scene`] and building
+//! a fresh backend from it; IMU noise and latency are applied by the env
+//! ([`Env::set_imu_noise`](crate::env::Env::set_imu_noise)).
+//!
+//! ```
+//! use rat_core::randomization::{DomainRandomization, Range};
+//! use rat_core::spec::{ImuNoiseSpec, Scene};
+//! let dr = DomainRandomization { mass_scale: Range::new(0.9, 1.1), ..DomainRandomization::default() };
+//! let base = Scene::shipped("flat").unwrap();
+//! let (scene, _imu) = dr.sample(&base, ImuNoiseSpec::default(), 42).unwrap();
+//! let ratio = scene.robot.total_mass_kg() / base.robot.total_mass_kg();
+//! assert!((0.9..=1.1).contains(&ratio));
+//! assert_eq!(dr.sample(&base, ImuNoiseSpec::default(), 42).unwrap().0, scene); // seeded
+//! ```
+
+use crate::error::SpecError;
+use crate::spec::{ImuNoiseSpec, Scene};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// A closed interval `[low, high]` sampled uniformly.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Range {
+    /// Lower bound.
+    pub low: f64,
+    /// Upper bound.
+    pub high: f64,
+}
+
+impl Range {
+    /// `[low, high]`.
+    pub const fn new(low: f64, high: f64) -> Self {
+        Range { low, high }
+    }
+
+    /// The degenerate interval `[v, v]`.
+    pub const fn fixed(v: f64) -> Self {
+        Range { low: v, high: v }
+    }
+
+    fn sample(&self, rng: &mut ChaCha8Rng) -> f64 {
+        if self.high > self.low {
+            rng.random_range(self.low..=self.high)
+        } else {
+            self.low
+        }
+    }
+
+    fn validate(&self, field: &str, min: f64) -> Result<(), SpecError> {
+        if !(self.low.is_finite()
+            && self.high.is_finite()
+            && self.low <= self.high
+            && self.low >= min)
+        {
+            return Err(SpecError::invalid(
+                "randomization",
+                field,
+                format!("[{}, {}]", self.low, self.high),
+                format!("must be a finite interval with {min} <= low <= high"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Whether the range is a single value.
+    pub fn is_fixed(&self) -> bool {
+        self.low == self.high
+    }
+}
+
+/// Ranges of the per-episode perturbations. The default perturbs nothing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainRandomization {
+    /// Factor on every mass (the centre of mass and inertia shapes stay).
+    pub mass_scale: Range,
+    /// Factor on every friction coefficient of robot and terrain.
+    pub friction_scale: Range,
+    /// Factor on the servos' position gains.
+    pub kp_scale: Range,
+    /// Factor on the servos' torque limit.
+    pub torque_limit_scale: Range,
+    /// IMU velocity noise standard deviation (m/s).
+    pub imu_velocity_std_mps: Range,
+    /// IMU gyro noise standard deviation (rad/s).
+    pub imu_gyro_std_radps: Range,
+    /// IMU latency (physics steps, rounded down).
+    pub imu_latency_steps: Range,
+}
+
+impl Default for DomainRandomization {
+    fn default() -> Self {
+        DomainRandomization {
+            mass_scale: Range::fixed(1.0),
+            friction_scale: Range::fixed(1.0),
+            kp_scale: Range::fixed(1.0),
+            torque_limit_scale: Range::fixed(1.0),
+            imu_velocity_std_mps: Range::fixed(0.0),
+            imu_gyro_std_radps: Range::fixed(0.0),
+            imu_latency_steps: Range::fixed(0.0),
+        }
+    }
+}
+
+impl DomainRandomization {
+    /// True if nothing is perturbed.
+    pub fn is_identity(&self) -> bool {
+        *self == DomainRandomization::default()
+    }
+
+    /// Checks the ranges.
+    ///
+    /// # Errors
+    /// [`SpecError::Invalid`] for an empty, negative or non-finite range.
+    pub fn validate(&self) -> Result<(), SpecError> {
+        self.mass_scale.validate("randomization.mass_scale", 1e-3)?;
+        self.friction_scale
+            .validate("randomization.friction_scale", 0.0)?;
+        self.kp_scale.validate("randomization.kp_scale", 1e-3)?;
+        self.torque_limit_scale
+            .validate("randomization.torque_limit_scale", 1e-3)?;
+        self.imu_velocity_std_mps
+            .validate("randomization.imu_velocity_std_mps", 0.0)?;
+        self.imu_gyro_std_radps
+            .validate("randomization.imu_gyro_std_radps", 0.0)?;
+        self.imu_latency_steps
+            .validate("randomization.imu_latency_steps", 0.0)?;
+        if self.imu_latency_steps.high > f64::from(crate::spec::MAX_IMU_LATENCY_STEPS) {
+            return Err(SpecError::invalid(
+                "randomization",
+                "randomization.imu_latency_steps",
+                self.imu_latency_steps.high,
+                format!("at most {} steps", crate::spec::MAX_IMU_LATENCY_STEPS),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Samples a perturbed scene and IMU spec from `seed`. `imu` is the base (its values are
+    /// replaced by samples where the ranges are not fixed at zero).
+    ///
+    /// # Errors
+    /// [`SpecError`] when the ranges are invalid or the perturbed robot fails validation.
+    pub fn sample(
+        &self,
+        base: &Scene,
+        imu: ImuNoiseSpec,
+        seed: u64,
+    ) -> Result<(Scene, ImuNoiseSpec), SpecError> {
+        self.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xD1B5_4A32_D192_ED03);
+        let mass = self.mass_scale.sample(&mut rng);
+        let friction = self.friction_scale.sample(&mut rng);
+        let kp = self.kp_scale.sample(&mut rng);
+        let torque = self.torque_limit_scale.sample(&mut rng);
+        let mut scene = base.clone();
+        let r = &mut scene.robot;
+        for p in &mut r.trunk.parts {
+            p.mass_kg *= mass;
+        }
+        for d in [&mut r.legs.front, &mut r.legs.hind] {
+            d.thigh_mass_kg *= mass;
+            d.shank_mass_kg *= mass;
+            d.foot_mass_kg *= mass;
+            d.servo_mass_kg *= mass;
+            d.kp_nm_per_rad *= kp;
+        }
+        r.servo.torque_limit_nm *= torque;
+        r.contact.foot_friction.sliding *= friction;
+        r.contact.body_friction.sliding *= friction;
+        scene.terrain.friction.sliding *= friction;
+        for o in &mut scene.terrain.obstacles {
+            if let Some(f) = o.friction.as_mut() {
+                f.sliding *= friction;
+            }
+        }
+        r.validate()?;
+        scene.terrain.validate()?;
+        let mut out = imu;
+        if !(self.imu_velocity_std_mps.is_fixed() && self.imu_velocity_std_mps.low == 0.0) {
+            out.velocity_std_mps = self.imu_velocity_std_mps.sample(&mut rng);
+        }
+        if !(self.imu_gyro_std_radps.is_fixed() && self.imu_gyro_std_radps.low == 0.0) {
+            out.gyro_std_radps = self.imu_gyro_std_radps.sample(&mut rng);
+        }
+        if !(self.imu_latency_steps.is_fixed() && self.imu_latency_steps.low == 0.0) {
+            out.latency_steps = self.imu_latency_steps.sample(&mut rng).floor() as u32;
+        }
+        out.validate()?;
+        Ok((scene, out))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn identity_changes_nothing() {
+        let base = Scene::shipped("planks").unwrap();
+        let (s, imu) = DomainRandomization::default()
+            .sample(&base, ImuNoiseSpec::default(), 1)
+            .unwrap();
+        assert_eq!(s, base);
+        assert_eq!(imu, ImuNoiseSpec::default());
+        assert!(DomainRandomization::default().is_identity());
+    }
+
+    #[test]
+    fn ranges_are_respected_and_seeded() {
+        let dr = DomainRandomization {
+            mass_scale: Range::new(0.8, 1.2),
+            friction_scale: Range::new(0.7, 1.0),
+            kp_scale: Range::new(0.5, 1.5),
+            torque_limit_scale: Range::new(0.9, 1.1),
+            imu_velocity_std_mps: Range::new(0.0, 0.05),
+            imu_gyro_std_radps: Range::new(0.0, 0.1),
+            imu_latency_steps: Range::new(0.0, 10.0),
+        };
+        let base = Scene::shipped("flat").unwrap();
+        let mut distinct = std::collections::HashSet::new();
+        for seed in 0..50 {
+            let (s, imu) = dr.sample(&base, ImuNoiseSpec::default(), seed).unwrap();
+            let m = s.robot.total_mass_kg() / base.robot.total_mass_kg();
+            assert!((0.8..=1.2).contains(&m));
+            let f = s.robot.contact.foot_friction.sliding / 1.4;
+            assert!((0.7 - 1e-12..=1.0 + 1e-12).contains(&f));
+            assert!(imu.latency_steps <= 10);
+            distinct.insert(format!("{m:.6}"));
+        }
+        assert!(distinct.len() > 40);
+        let bad = DomainRandomization {
+            kp_scale: Range::new(2.0, 1.0),
+            ..DomainRandomization::default()
+        };
+        assert!(bad.validate().is_err());
+    }
+}
