@@ -189,6 +189,17 @@ pub struct IncrementalMean {
     k: u32,
 }
 
+/// `1 / k` for `k < RECIPROCALS.len()`, so the filter's hot path has no division.
+static RECIPROCALS: [f64; 1024] = {
+    let mut t = [0.0; 1024];
+    let mut k = 1;
+    while k < 1024 {
+        t[k] = 1.0 / k as f64;
+        k += 1;
+    }
+    t
+};
+
 impl ClusterFilter for IncrementalMean {
     #[inline]
     fn reset(&mut self) {
@@ -199,7 +210,10 @@ impl ClusterFilter for IncrementalMean {
     #[inline]
     fn push(&mut self, sample: Vector3<f64>) {
         self.k += 1;
-        let inv = 1.0 / f64::from(self.k);
+        let inv = match RECIPROCALS.get(self.k as usize) {
+            Some(r) => *r,
+            None => 1.0 / f64::from(self.k),
+        };
         self.mean += (sample - self.mean) * inv;
     }
 
@@ -329,6 +343,15 @@ mod tests {
         f.reset();
         assert_eq!(f.value(), Vector3::zeros());
         assert_eq!(f.count(), 0);
+    }
+
+    #[test]
+    fn long_clusters_past_the_reciprocal_table_stay_exact() {
+        let mut f = IncrementalMean::default();
+        for k in 0..3000 {
+            f.push(Vector3::new(k as f64, 1.0, -2.0));
+        }
+        assert!((f.value() - Vector3::new(1499.5, 1.0, -2.0)).norm() < 1e-9);
     }
 
     #[test]

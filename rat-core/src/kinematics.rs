@@ -43,6 +43,7 @@
 //! ```
 
 use crate::error::{KinematicsError, SpecError};
+use crate::fastmath::{self, F4, fmax, fmin, lanes};
 use crate::leg::{Leg, LegKind};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -139,6 +140,163 @@ pub struct LegGeometry {
     max_reach: f64,
     /// `+1` front, `-1` hind: the sign of `beta` in `gamma_3` and of the motor signals.
     sign: f64,
+    ik: IkParams,
+}
+
+/// Constants of the closed-form IK of one leg, laid out for the four-leg loop of the mapping.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct IkParams {
+    max_reach: f64,
+    min_reach: f64,
+    slack: f64,
+    l1sq: f64,
+    lasq: f64,
+    sign: f64,
+    inv_2l1la: f64,
+    cos_beta: f64,
+    sin_beta: f64,
+    ob_c0: f64,
+    ob_c1: f64,
+    lr0: f64,
+    inv_rp: f64,
+}
+
+/// Output of [`solve`]: joint angles, motor signals (rad) and whether the target was valid.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct Solved {
+    pub(crate) hip: f64,
+    pub(crate) knee: f64,
+    pub(crate) q1: f64,
+    pub(crate) q2: f64,
+    pub(crate) ok: bool,
+}
+
+/// Constants of the four legs' IK, one lane per leg (structure of arrays for SIMD).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct IkParams4 {
+    max_reach: F4,
+    min_reach: F4,
+    slack: F4,
+    l1sq: F4,
+    lasq: F4,
+    sign: F4,
+    inv_2l1la: F4,
+    cos_beta: F4,
+    sin_beta: F4,
+    ob_c0: F4,
+    ob_c1: F4,
+    lr0: F4,
+    inv_rp: F4,
+}
+
+impl IkParams4 {
+    /// Packs four legs' constants.
+    pub(crate) fn new(p: [&IkParams; 4]) -> Self {
+        let f = |g: fn(&IkParams) -> f64| [g(p[0]), g(p[1]), g(p[2]), g(p[3])];
+        IkParams4 {
+            max_reach: f(|p| p.max_reach),
+            min_reach: f(|p| p.min_reach),
+            slack: f(|p| p.slack),
+            l1sq: f(|p| p.l1sq),
+            lasq: f(|p| p.lasq),
+            sign: f(|p| p.sign),
+            inv_2l1la: f(|p| p.inv_2l1la),
+            cos_beta: f(|p| p.cos_beta),
+            sin_beta: f(|p| p.sin_beta),
+            ob_c0: f(|p| p.ob_c0),
+            ob_c1: f(|p| p.ob_c1),
+            lr0: f(|p| p.lr0),
+            inv_rp: f(|p| p.inv_rp),
+        }
+    }
+}
+
+/// Output of [`solve4`], one lane per leg.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct Solved4 {
+    pub(crate) hip: F4,
+    pub(crate) knee: F4,
+    pub(crate) q1: F4,
+    pub(crate) q2: F4,
+    pub(crate) ok: [bool; 4],
+}
+
+/// [`solve`] for four legs at once, operation by operation over the lanes so that it compiles to
+/// SIMD; every lane computes exactly what [`solve`] computes.
+#[inline]
+pub(crate) fn solve4(p: &IkParams4, x: F4, z: F4) -> Solved4 {
+    let d2 = lanes(|i| x[i] * x[i] + z[i] * z[i]);
+    let d = lanes(|i| d2[i].sqrt());
+    let ok = [0, 1, 2, 3].map(|i| {
+        (d[i] <= p.max_reach[i] + p.slack[i]) & (d[i] >= p.min_reach[i] - p.slack[i]) & (d[i] > 0.0)
+    });
+    let dc = lanes(|i| fmin(fmax(d[i], p.min_reach[i]), p.max_reach[i]));
+    let fa = lanes(|i| {
+        fmax(
+            (p.max_reach[i] - dc[i])
+                * (p.max_reach[i] + dc[i])
+                * (dc[i] - p.min_reach[i])
+                * (dc[i] + p.min_reach[i]),
+            0.0,
+        )
+    });
+    let fa = lanes(|i| fa[i].sqrt());
+    let kc = lanes(|i| p.l1sq[i] + p.lasq[i] - d2[i]);
+    let hc = lanes(|i| p.l1sq[i] + d2[i] - p.lasq[i]);
+    let hs = lanes(|i| p.sign[i] * fa[i]);
+    let gamma_a = fastmath::atan2_4(fa, kc);
+    let psi = fastmath::atan2_4(
+        lanes(|i| x[i] * hc[i] + z[i] * hs[i]),
+        lanes(|i| -z[i] * hc[i] + x[i] * hs[i]),
+    );
+    let cos_g3 = lanes(|i| {
+        (kc[i] * p.inv_2l1la[i]) * p.cos_beta[i]
+            - p.sign[i] * (fa[i] * p.inv_2l1la[i]) * p.sin_beta[i]
+    });
+    let ob = lanes(|i| fmax(p.ob_c0[i] - p.ob_c1[i] * cos_g3[i], 0.0));
+    let ob = lanes(|i| ob[i].sqrt());
+    Solved4 {
+        hip: lanes(|i| -psi[i]),
+        knee: lanes(|i| p.sign[i] * (gamma_a[i] - PI)),
+        q1: lanes(|i| p.sign[i] * psi[i]),
+        q2: lanes(|i| p.sign[i] * (ob[i] - p.lr0[i]) * p.inv_rp[i]),
+        ok,
+    }
+}
+
+/// The closed-form IK without branches or calls (see [`LegGeometry::inverse`]); `ok` is false for
+/// non-finite or unreachable targets, whose other outputs are then meaningless.
+#[inline(always)]
+pub(crate) fn solve(p: &IkParams, x: f64, z: f64) -> Solved {
+    let d2 = x * x + z * z;
+    let d = d2.sqrt();
+    let ok = d <= p.max_reach + p.slack && d >= p.min_reach - p.slack && d > 0.0;
+    let dc = fmin(fmax(d, p.min_reach), p.max_reach);
+    // 4 * area of the triangle (l1, l_a, d).
+    let four_area = fmax(
+        (p.max_reach - dc) * (p.max_reach + dc) * (dc - p.min_reach) * (dc + p.min_reach),
+        0.0,
+    )
+    .sqrt();
+    // Knee interior angle: cos ~ (l1^2 + l_a^2 - d^2), sin ~ 4A (common factor 2 l1 l_a).
+    let knee_cos_num = p.l1sq + p.lasq - d2;
+    let gamma_a = fastmath::atan2(four_area, knee_cos_num);
+    // Hip interior angle: cos ~ (l1^2 + d^2 - l_a^2), sin ~ 4A (common factor 2 l1 d); the target
+    // direction from the downward vertical has sin ~ x, cos ~ -z; thigh = phi - sign * gamma_o.
+    let hc = p.l1sq + d2 - p.lasq;
+    let hs = p.sign * four_area;
+    let psi_thigh = fastmath::atan2(x * hc + z * hs, -z * hc + x * hs);
+    // Motor 2 from cos(gamma_3) = cos(gamma_a + sign beta), no trigonometry needed.
+    let (ca, sa) = (knee_cos_num * p.inv_2l1la, four_area * p.inv_2l1la);
+    let cos_g3 = ca * p.cos_beta - p.sign * sa * p.sin_beta;
+    let ob = fmax(p.ob_c0 - p.ob_c1 * cos_g3, 0.0).sqrt();
+    Solved {
+        hip: -psi_thigh,
+        knee: p.sign * (gamma_a - PI),
+        q1: p.sign * psi_thigh,
+        q2: p.sign * (ob - p.lr0) * p.inv_rp,
+        ok,
+    }
 }
 
 /// Interior angle opposite side `c` in a triangle with sides `a`, `b`, `c`, accurate even for
@@ -220,6 +378,23 @@ impl LegGeometry {
             LegKind::Front => 1.0,
             LegKind::Hind => -1.0,
         };
+        let (min_reach, max_reach) = ((links.l1_m - l_a).abs(), links.l1_m + l_a);
+        let (l1, l2) = (links.l1_m, links.l2_m);
+        let ik = IkParams {
+            max_reach,
+            min_reach,
+            slack: 1e-12 * max_reach,
+            l1sq: l1 * l1,
+            lasq: l_a * l_a,
+            sign,
+            inv_2l1la: 1.0 / (2.0 * l1 * l_a),
+            cos_beta: beta.cos(),
+            sin_beta: beta.sin(),
+            ob_c0: l1 * l1 + l2 * l2,
+            ob_c1: 2.0 * l1 * l2,
+            lr0: links.lr0_m,
+            inv_rp: 1.0 / links.rp_m,
+        };
         Ok(LegGeometry {
             leg,
             links: *links,
@@ -228,9 +403,10 @@ impl LegGeometry {
             cos_beta: beta.cos(),
             sin_beta: beta.sin(),
             alpha,
-            min_reach: (links.l1_m - l_a).abs(),
-            max_reach: links.l1_m + l_a,
+            min_reach,
+            max_reach,
             sign,
+            ik,
         })
     }
 
@@ -266,7 +442,7 @@ impl LegGeometry {
 
     /// Inverse kinematics (eq. 8): joint angles and motor signals that put the foot at `target`.
     ///
-    /// Closed form with two `atan2` and two square roots: with `S = l1 + l_a`, `D = |l1 - l_a|`
+    /// Closed form with two `atan2` and three square roots: with `S = l1 + l_a`, `D = |l1 - l_a|`
     /// and `d = |target|`, the triangle `(l1, l_a, d)` has `16 A^2 = (S - d)(S + d)(d - D)(d + D)`
     /// (a product that stays accurate near the edges of the workspace); the knee interior angle is
     /// `atan2(4A, l1^2 + l_a^2 - d^2)` and the thigh angle the direction of the target turned by
@@ -277,6 +453,16 @@ impl LegGeometry {
     /// when `|target|` lies outside [`reach`](Self::reach) (beyond a relative rounding slack of 1e-12).
     #[inline]
     pub fn inverse(&self, target: PlanePoint) -> Result<LegSolution, KinematicsError> {
+        let r = solve(&self.ik, target.x, target.z);
+        if r.ok {
+            return Ok(LegSolution {
+                joints: JointAngles {
+                    hip: r.hip,
+                    knee: r.knee,
+                },
+                motors: MotorSignals { q1: r.q1, q2: r.q2 },
+            });
+        }
         let PlanePoint { x, z } = target;
         if !(x.is_finite() && z.is_finite()) {
             return Err(KinematicsError::NonFinite {
@@ -285,43 +471,19 @@ impl LegGeometry {
                 z_m: z,
             });
         }
-        let d2 = x * x + z * z;
-        let d = d2.sqrt();
-        let slack = 1e-12 * self.max_reach;
-        if d > self.max_reach + slack || d < self.min_reach - slack || d == 0.0 {
-            return Err(KinematicsError::Unreachable {
-                leg: self.leg,
-                x_m: x,
-                z_m: z,
-                distance_m: d,
-                min_reach_m: self.min_reach,
-                max_reach_m: self.max_reach,
-            });
-        }
-        let (s_, d_) = (self.max_reach, self.min_reach);
-        // 4 * area of the triangle (l1, l_a, d), clamped at the workspace edges.
-        let four_area = ((s_ - d).max(0.0) * (s_ + d) * (d - d_).max(0.0) * (d + d_)).sqrt();
-        let l1 = self.links.l1_m;
-        let (l1sq, lasq) = (l1 * l1, self.l_a * self.l_a);
-        // Knee interior angle: cos ~ (l1^2 + l_a^2 - d^2), sin ~ 4A (common factor 2 l1 l_a).
-        let knee_cos_num = l1sq + lasq - d2;
-        let gamma_a = four_area.atan2(knee_cos_num);
-        // Hip interior angle: cos ~ (l1^2 + d^2 - l_a^2), sin ~ 4A (common factor 2 l1 d).
-        let hc = l1sq + d2 - lasq;
-        let hs = self.sign * four_area;
-        // Target direction from the downward vertical: sin ~ x, cos ~ -z (common factor d).
-        // Thigh angle = phi - sign * gamma_o: sin(phi - g) and cos(phi - g) up to a positive factor.
-        let psi_thigh = (x * hc + z * hs).atan2(-z * hc + x * hs);
-        let joints = JointAngles {
-            hip: -psi_thigh,
-            knee: self.sign * (gamma_a - PI),
-        };
-        // Motor 2 from cos(gamma_3) = cos(gamma_a + sign beta), no trigonometry needed.
-        let inv = 1.0 / (2.0 * l1 * self.l_a);
-        let (ca, sa) = (knee_cos_num * inv, four_area * inv);
-        let cos_g3 = ca * self.cos_beta - self.sign * sa * self.sin_beta;
-        let motors = self.motors_from_cos(psi_thigh, cos_g3);
-        Ok(LegSolution { joints, motors })
+        Err(KinematicsError::Unreachable {
+            leg: self.leg,
+            x_m: x,
+            z_m: z,
+            distance_m: (x * x + z * z).sqrt(),
+            min_reach_m: self.min_reach,
+            max_reach_m: self.max_reach,
+        })
+    }
+
+    /// The precomputed constants of [`solve`].
+    pub(crate) fn ik_params(&self) -> &IkParams {
+        &self.ik
     }
 
     /// Joint angles from the thigh swing angle and the knee interior angle.
@@ -443,11 +605,12 @@ impl LegGeometry {
 }
 
 /// Clips motor signals to the command range `[low, high]` (eq. 1). Returns the clipped signals and
-/// how many of the two were changed.
+/// how many of the two were changed. A NaN signal becomes `low` and counts as clipped.
 #[inline]
 pub fn clip_motors(m: MotorSignals, low: f64, high: f64) -> (MotorSignals, u32) {
-    let q1 = m.q1.clamp(low, high);
-    let q2 = m.q2.clamp(low, high);
+    // NaN-free clamps (the inputs come from the closed forms): no panicking branch.
+    let q1 = fmin(fmax(m.q1, low), high);
+    let q2 = fmin(fmax(m.q2, low), high);
     let n = u32::from(q1 != m.q1) + u32::from(q2 != m.q2);
     (MotorSignals { q1, q2 }, n)
 }

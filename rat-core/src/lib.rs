@@ -24,6 +24,7 @@ pub mod canonical;
 pub mod cluster;
 pub mod env;
 pub mod error;
+mod fastmath;
 pub mod kinematics;
 pub mod leg;
 pub mod mapping;

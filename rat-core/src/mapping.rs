@@ -21,7 +21,7 @@
 
 use crate::cluster::TimeCluster;
 use crate::error::{KinematicsError, SpecError};
-use crate::kinematics::{LegGeometry, MotorSignals, PlanePoint, clip_motors};
+use crate::kinematics::{IkParams4, LegGeometry, MotorSignals, PlanePoint, clip_motors, solve4};
 use crate::leg::{Leg, NUM_JOINTS};
 use crate::spec::{CurveSpec, EnvSpec, RobotSpec};
 use std::f64::consts::PI;
@@ -107,8 +107,6 @@ struct CurveSample {
 struct LegMapper {
     geometry: LegGeometry,
     curve: MotionCurve,
-    /// One entry per physics step of the cycle, phase offset included.
-    table: Vec<CurveSample>,
 }
 
 /// Output of [`ActionMapper::map`].
@@ -131,6 +129,11 @@ pub struct Mapped {
 #[derive(Debug, Clone)]
 pub struct ActionMapper {
     legs: [LegMapper; 4],
+    /// One row per physics step of the cycle: the four legs' curve samples, phase offsets included.
+    rows: Vec<[CurveSample; 4]>,
+    /// Motion centres `(x, z)` of the four legs (m).
+    centres: [PlanePoint; 4],
+    ik: IkParams4,
     cluster: TimeCluster,
     command_range: (f64, f64),
     radius_scale: f64,
@@ -157,6 +160,14 @@ impl ActionMapper {
         let n = cluster.steps_per_cycle();
         let scale = env.curves.radius_scale;
         let mut legs = Vec::with_capacity(4);
+        let mut rows = vec![
+            [CurveSample {
+                dir_x: 0.0,
+                dir_z: 0.0,
+                radius: 0.0
+            }; 4];
+            n as usize
+        ];
         for leg in Leg::ALL {
             let geometry = robot.geometry(leg)?;
             let curve = MotionCurve::new(env.curves.of(leg.kind()));
@@ -187,16 +198,20 @@ impl ActionMapper {
                     }
                 }
             }
-            legs.push(LegMapper {
-                geometry,
-                curve,
-                table,
-            });
+            for (row, s) in rows.iter_mut().zip(&table) {
+                row[leg.index()] = *s;
+            }
+            legs.push(LegMapper { geometry, curve });
         }
         let legs: [LegMapper; 4] = legs.try_into().expect("four legs");
         let [lo, hi] = robot.servo.command_range_rad;
+        let centres = Leg::ALL.map(|l| legs[l.index()].curve.centre());
+        let ik = IkParams4::new([0, 1, 2, 3].map(|i| legs[i].geometry.ik_params()));
         Ok(ActionMapper {
             legs,
+            rows,
+            centres,
+            ik,
             cluster,
             command_range: (lo, hi),
             radius_scale: scale,
@@ -231,9 +246,8 @@ impl ActionMapper {
     /// Foot target of `leg` at gait step `k` (physics steps since the gait started) for ratio `a` (m).
     #[inline]
     pub fn foot_target(&self, leg: Leg, k: u64, a: f64) -> PlanePoint {
-        let l = &self.legs[leg.index()];
-        let s = l.table[(k % l.table.len() as u64) as usize];
-        let c = l.curve.centre();
+        let s = self.rows[(k % self.rows.len() as u64) as usize][leg.index()];
+        let c = self.centres[leg.index()];
         let r = a * s.radius;
         PlanePoint::new(c.x + r * s.dir_x, c.z + r * s.dir_z)
     }
@@ -245,17 +259,48 @@ impl ActionMapper {
     /// happen (checked at construction), so an error means the caller passed a ratio outside it.
     #[inline]
     pub fn map(&self, k: u64, a: [f64; 4]) -> Result<Mapped, KinematicsError> {
+        let row = &self.rows[(k % self.rows.len() as u64) as usize];
         let mut out = Mapped {
             targets: [0.0; NUM_JOINTS],
             motors: [MotorSignals::default(); 4],
             feet: [PlanePoint::default(); 4],
             clipped: 0,
         };
+        // The four legs at once, lane by lane (SIMD).
+        let mut x = [0.0; 4];
+        let mut z = [0.0; 4];
+        for i in 0..4 {
+            let r = a[i] * row[i].radius;
+            x[i] = self.centres[i].x + r * row[i].dir_x;
+            z[i] = self.centres[i].z + r * row[i].dir_z;
+            out.feet[i] = PlanePoint::new(x[i], z[i]);
+        }
+        let solved = solve4(&self.ik, x, z);
+        let (lo, hi) = self.command_range;
         for leg in Leg::ALL {
             let i = leg.index();
-            let p = self.foot_target(leg, k, a[i]);
-            out.feet[i] = p;
-            self.solve_into(leg, p, &mut out)?;
+            if !solved.ok[i] {
+                // Reproduce the typed error of the scalar solver.
+                self.legs[i].geometry.inverse(out.feet[i])?;
+            }
+            let (m, n) = clip_motors(
+                MotorSignals {
+                    q1: solved.q1[i],
+                    q2: solved.q2[i],
+                },
+                lo,
+                hi,
+            );
+            let (hip, knee) = if n == 0 {
+                (solved.hip[i], solved.knee[i])
+            } else {
+                let j = self.legs[i].geometry.motors_to_joints(m).joints;
+                (j.hip, j.knee)
+            };
+            out.targets[2 * i] = hip;
+            out.targets[2 * i + 1] = knee;
+            out.motors[i] = m;
+            out.clipped += n;
         }
         Ok(out)
     }
@@ -474,6 +519,25 @@ mod tests {
             "hind hip = q1 (negated signals) clipped: {}",
             t[6]
         );
+    }
+
+    #[test]
+    fn four_leg_loop_equals_the_scalar_solver_bit_for_bit() {
+        let m = mapper();
+        for k in 0..376u64 {
+            let a = [0.3 + 0.7 * (k as f64 / 376.0), 1.0, 0.5, 0.0];
+            let out = m.map(k, a).unwrap();
+            for leg in Leg::ALL {
+                let i = leg.index();
+                let s = m
+                    .geometry(leg)
+                    .inverse(m.foot_target(leg, k, a[i]))
+                    .unwrap();
+                assert_eq!(out.targets[2 * i].to_bits(), s.joints.hip.to_bits());
+                assert_eq!(out.targets[2 * i + 1].to_bits(), s.joints.knee.to_bits());
+                assert_eq!(out.motors[i], s.motors);
+            }
+        }
     }
 
     #[test]
