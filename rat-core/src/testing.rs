@@ -161,7 +161,7 @@ pub fn snapshot_round_trip<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B
     let mapper = env.mapper().clone();
     let b = env.backend_mut();
     let snap = b.snapshot().map_err(backend_err(C))?;
-    let mut run = |b: &mut B| -> Result<Vec<SensorFrame>, ConformanceFailure> {
+    let run = |b: &mut B| -> Result<Vec<SensorFrame>, ConformanceFailure> {
         let mut out = vec![];
         for k in 300..600 {
             let m = mapper.map(k, [0.8, 1.0, 0.9, 1.0]).map_err(|e| fail(C, e.to_string()))?;

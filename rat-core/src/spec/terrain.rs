@@ -43,8 +43,9 @@ pub struct Obstacle {
     pub shape: TerrainShape,
     /// Centre in the world frame (m).
     pub position_m: [f64; 3],
-    /// Orientation as roll, pitch, yaw in degrees: `R = Rz(yaw) Ry(pitch) Rx(roll)` (the URDF and
-    /// MuJoCo `euler="xyz"` convention, extrinsic X, Y, Z).
+    /// Orientation as roll, pitch, yaw in degrees: `R = Rz(yaw) Ry(pitch) Rx(roll)` (the URDF
+    /// convention, extrinsic X, Y, Z; MuJoCo's `euler` with `eulerseq="XYZ"`, not its default
+    /// intrinsic `xyz`, which is `Rx Ry Rz`).
     #[serde(default)]
     pub rpy_deg: [f64; 3],
     /// Friction of this obstacle (defaults to the terrain's).
