@@ -5,3 +5,7 @@
 
 pub use rat_core as core;
 pub use rat_core::nalgebra;
+
+/// The MuJoCo 3.17 backend (feature `mujoco`; run `scripts/setup-venv.sh` once).
+#[cfg(feature = "mujoco")]
+pub use rat_mujoco as mujoco;

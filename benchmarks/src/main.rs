@@ -54,6 +54,14 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write the generated MJCF of every shipped terrain (default: models/generated/mujoco/), for
+    /// MuJoCo's own viewer and Python bindings.
+    #[cfg(feature = "mujoco")]
+    ExportModels {
+        /// Output directory.
+        #[arg(long)]
+        dir: Option<std::path::PathBuf>,
+    },
 }
 
 fn policy_from_arg(arg: &str) -> Result<Box<dyn Policy>, BenchError> {
@@ -104,6 +112,13 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                     "{} on {}: raw {:.0} steps/s, env {:.0} steps/s, overhead {:.2} %",
                     report.backend, report.terrain, report.raw_steps_per_second, report.env_steps_per_second, report.overhead_percent
                 );
+            }
+        }
+        #[cfg(feature = "mujoco")]
+        Command::ExportModels { dir } => {
+            let dir = dir.unwrap_or_else(rat_mujoco::export::default_dir);
+            for path in rat_mujoco::export::write_shipped(&dir)? {
+                println!("{}", path.display());
             }
         }
     }
