@@ -51,6 +51,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if let Some(d) = std::env::var("HIND_CZ").ok().and_then(|v| v.parse().ok()) {
             spec.curves.hind.centre_m[1] = d;
         }
+        let seeds: u64 = std::env::var("SEEDS").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
+        if seeds > 0 {
+            // Robustness: the same terrain from slightly perturbed starts.
+            spec.episode.init_noise.position_xy_m = 0.002;
+            spec.episode.init_noise.yaw_rad = 0.02;
+            spec.episode.init_noise.joint_rad = 0.01;
+            let mut line = String::new();
+            let (mut falls, mut passes, mut dsum) = (0, 0, 0.0);
+            for seed in 0..seeds {
+                let mut env = Env::new(MujocoBackend::new(&scene)?, &scene, &spec)?;
+                let s = rollout(&mut env, &mut Ramp { ramp: ramp.max(1e-9), k: 0.0 }, seed, None)?;
+                falls += usize::from(s.terminated);
+                passes += usize::from(s.passed);
+                dsum += s.distance_m;
+                line.push_str(&format!(" {:.2}{}", s.distance_m, if s.terminated { "F" } else { "" }));
+            }
+            println!("{t:7} mean {:.3} m  passed {passes}/{seeds}  fell {falls}/{seeds} :{line}", dsum / seeds as f64);
+            continue;
+        }
         let mut env = Env::new(MujocoBackend::new(&scene)?, &scene, &spec)?;
         env.set_tracing(true);
         let s = rollout(&mut env, &mut Ramp { ramp: ramp.max(1e-9), k: 0.0 }, 0, None)?;

@@ -16,13 +16,13 @@
     <geom name="terrain/platform" type="box" size="0.725 0.8 0.04" pos="2 0 0.03" euler="0 0 0" friction="1 0.005 0.0001" condim="3" contype="2" conaffinity="1" rgba="0.6 0.45 0.3 1"/>
     <body name="trunk" pos="0 0 0.08812596790366861">
       <freejoint name="root"/>
-      <inertial pos="-0.032680469715698386 -4.1880491829631663e-20 -0.0012731767614338689" mass="0.3236" fullinertia="8.518327009320819e-5 0.0009379308459771264 0.0009382670948028376 4.235164736271502e-22 -1.3935646477132262e-5 -1.0587911840678754e-22"/>
+      <inertial pos="-0.032680469715698386 -4.1880491829631663e-20 -0.0030052533992583437" mass="0.3236" fullinertia="0.00011585470998814016 0.0009686022858720587 0.0009382670948028376 4.235164736271502e-22 -9.370574320148332e-5 0"/>
       <site name="imu" pos="0 0 0" size="0.003" rgba="1 0.2 0.2 1"/>
       <geom name="torso" type="box" size="0.048 0.0115 0.025" pos="0 0 0" quat="1 0 0 0" friction="1 0.005 0.0001" condim="3" contype="1" conaffinity="2" rgba="0.75 0.6 0.45 1"/>
       <geom name="head" type="sphere" size="0.012" pos="0.06 0 0.004" quat="1 0 0 0" friction="1 0.005 0.0001" condim="3" contype="1" conaffinity="2" rgba="0.75 0.6 0.45 1"/>
       <geom name="spine" type="box" size="0.011 0.01 0.012" pos="-0.059 0 0" quat="1 0 0 0" friction="1 0.005 0.0001" condim="3" contype="1" conaffinity="2" rgba="0.75 0.6 0.45 1"/>
       <geom name="hip_block" type="box" size="0.015 0.03 0.012" pos="-0.085 0 -0.004" quat="1 0 0 0" friction="1 0.005 0.0001" condim="3" contype="1" conaffinity="2" rgba="0.75 0.6 0.45 1"/>
-      <geom name="tail" type="capsule" size="0.003 0.072" pos="-0.175 0 0" quat="0.7071067811865476 0 0.7071067811865475 0" friction="1 0.005 0.0001" condim="3" contype="1" conaffinity="2" rgba="0.75 0.6 0.45 1"/>
+      <geom name="tail" type="capsule" size="0.003 0.072" pos="-0.175 0 -0.059" quat="0.7071067811865476 0 0.7071067811865475 0" friction="1 0.005 0.0001" condim="3" contype="1" conaffinity="2" rgba="0.75 0.6 0.45 1"/>
       <geom name="LF_servo1" type="box" size="0.006 0.004 0.006" pos="0.035 0.0305 -0.017" quat="1 0 0 0" friction="1 0.005 0.0001" condim="3" contype="0" conaffinity="0" rgba="0.3 0.3 0.8 0.6"/>
       <geom name="LF_servo2" type="box" size="0.006 0.004 0.006" pos="0.035 0.024499999999999997 -0.017" quat="1 0 0 0" friction="1 0.005 0.0001" condim="3" contype="0" conaffinity="0" rgba="0.3 0.3 0.8 0.6"/>
       <geom name="RF_servo1" type="box" size="0.006 0.004 0.006" pos="0.035 -0.0305 -0.017" quat="1 0 0 0" friction="1 0.005 0.0001" condim="3" contype="0" conaffinity="0" rgba="0.3 0.3 0.8 0.6"/>
