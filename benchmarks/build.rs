@@ -9,7 +9,9 @@ fn main() {
     }
     if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
         if dir.contains(',') {
-            println!("cargo::error=MUJOCO_DYNAMIC_LINK_DIR {dir} contains a comma, which -Wl,-rpath cannot carry");
+            println!(
+                "cargo::error=MUJOCO_DYNAMIC_LINK_DIR {dir} contains a comma, which -Wl,-rpath cannot carry"
+            );
             std::process::exit(1);
         }
         println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");

@@ -29,13 +29,21 @@ fn main() {
     // venv is reported here rather than as the linker's `unable to find library -lmujoco`.
     println!("cargo::rerun-if-changed={}", lib.display());
     if !lib.is_file() {
-        fail(format!("MuJoCo {VERSION} library not found: {} is missing or a dangling link; {FIX}.", lib.display()));
+        fail(format!(
+            "MuJoCo {VERSION} library not found: {} is missing or a dangling link; {FIX}.",
+            lib.display()
+        ));
     }
     let Some(d) = dir.to_str() else {
-        fail(format!("MUJOCO_DYNAMIC_LINK_DIR {} is not UTF-8", dir.display()));
+        fail(format!(
+            "MUJOCO_DYNAMIC_LINK_DIR {} is not UTF-8",
+            dir.display()
+        ));
     };
     if d.contains(',') {
-        fail(format!("MUJOCO_DYNAMIC_LINK_DIR {d} contains a comma, which -Wl,-rpath cannot carry"));
+        fail(format!(
+            "MUJOCO_DYNAMIC_LINK_DIR {d} contains a comma, which -Wl,-rpath cannot carry"
+        ));
     }
     println!("cargo::rustc-link-arg=-Wl,-rpath,{d}");
 }

@@ -75,6 +75,9 @@ fn print_json<T: serde::Serialize>(v: &T) {
     println!("{}", serde_json::to_string_pretty(v).expect("reports serialise to JSON"));
 }
 
+// Without any backend feature `with_backend!` only reports "not compiled", leaving the arguments
+// prepared for it unused.
+#[cfg_attr(not(any(feature = "rapier", feature = "mujoco", feature = "pybullet")), allow(unused_variables, unused_mut))]
 fn run(cli: Cli) -> Result<(), BenchError> {
     match cli.command {
         Command::Rollout { backend, terrain, policy, rl_steps, seed, json } => {

@@ -1,35 +1,56 @@
 //! One physics step (`mj_step` plus the divergence checks) per shipped terrain, the robot trotting.
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
+use rat_core::PhysicsBackend;
 use rat_core::env::Env;
 use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
-use rat_core::PhysicsBackend;
 use rat_mujoco::MujocoBackend;
 use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+/// Physics steps of trot before the timed state is captured (1 s).
+const WARMUP: usize = 500;
 
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("mujoco_step");
     for terrain in TerrainSpec::NAMES {
         let scene = Scene::shipped(terrain).unwrap();
-        let mut env = Env::new(MujocoBackend::new(&scene).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
+        let mut env = Env::new(
+            MujocoBackend::new(&scene).unwrap(),
+            &scene,
+            &EnvSpec::shipped(),
+        )
+        .unwrap();
         env.reset(0).unwrap();
         let mapper = env.mapper().clone();
         // Trot for 1 s so that contacts are those of walking, then time single steps.
-        let targets: Vec<_> = (0..mapper.cluster().steps_per_cycle() as u64).map(|k| mapper.map(k, [1.0; 4]).unwrap().targets).collect();
+        let targets: Vec<_> = (0..mapper.cluster().steps_per_cycle() as u64)
+            .map(|k| mapper.map(k, [1.0; 4]).unwrap().targets)
+            .collect();
         let b = env.backend_mut();
-        for t in targets.iter().cycle().take(500) {
+        for t in targets.iter().cycle().take(WARMUP) {
             b.set_joint_targets(t);
             b.step().unwrap();
         }
         let snapshot = b.snapshot().unwrap();
-        let mut k = 0usize;
         group.bench_function(terrain, |bench| {
-            bench.iter(|| {
-                k += 1;
-                if k % 2000 == 0 {
+            bench.iter_custom(|iters| {
+                // Chunks of at most 1 s of trot from the same walking state, restored untimed, so
+                // that every sample times steps of the same gait (not a fallen robot).
+                let mut total = Duration::ZERO;
+                let mut done = 0u64;
+                while done < iters {
                     b.restore(&snapshot).unwrap();
+                    let n = (iters - done).min(500);
+                    let t = Instant::now();
+                    for k in 0..n {
+                        b.set_joint_targets(&targets[(WARMUP + k as usize) % targets.len()]);
+                        b.step().unwrap();
+                    }
+                    total += t.elapsed();
+                    done += n;
                 }
-                b.set_joint_targets(&targets[k % targets.len()]);
-                black_box(b.step().unwrap())
+                black_box(b.sensors().unwrap().sim_time_s);
+                total
             })
         });
     }

@@ -2,13 +2,13 @@
 //! body pitch/roll, stance-foot slip and duty factor, joint tracking error.
 //!
 //! `cargo run --release -p rat-mujoco --example trot_report -- [robot.toml] [terrain ...]`
+use rat_core::error::PolicyError;
+use rat_core::policy::Policy;
 use rat_core::rollout::rollout;
+use rat_core::spec::ActionSpace;
 use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use rat_core::{Env, PhysicsBackend};
 use rat_mujoco::MujocoBackend;
-use rat_core::error::PolicyError;
-use rat_core::policy::Policy;
-use rat_core::spec::ActionSpace;
 
 /// `a = min(1, k / ramp)` at RL step `k` (diagnostics only: `RAMP=n`).
 struct Ramp {
@@ -39,11 +39,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(p) if p.ends_with(".toml") => RobotSpec::load(p)?,
         _ => RobotSpec::shipped(),
     };
-    let terrains: Vec<String> = args.iter().filter(|a| !a.ends_with(".toml")).cloned().collect();
-    let terrains = if terrains.is_empty() { TerrainSpec::NAMES.iter().map(|s| s.to_string()).collect() } else { terrains };
+    let terrains: Vec<String> = args
+        .iter()
+        .filter(|a| !a.ends_with(".toml"))
+        .cloned()
+        .collect();
+    let terrains = if terrains.is_empty() {
+        TerrainSpec::NAMES.iter().map(|s| s.to_string()).collect()
+    } else {
+        terrains
+    };
     for t in terrains {
-        let scene = Scene { robot: robot.clone(), terrain: TerrainSpec::named(&t)? };
-        let ramp: f64 = std::env::var("RAMP").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0);
+        let scene = Scene {
+            robot: robot.clone(),
+            terrain: TerrainSpec::named(&t)?,
+        };
+        let ramp: f64 = std::env::var("RAMP")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0.0);
         let mut spec = EnvSpec::shipped();
         if let Some(d) = std::env::var("FRONT_CZ").ok().and_then(|v| v.parse().ok()) {
             spec.curves.front.centre_m[1] = d;
@@ -51,7 +65,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if let Some(d) = std::env::var("HIND_CZ").ok().and_then(|v| v.parse().ok()) {
             spec.curves.hind.centre_m[1] = d;
         }
-        let seeds: u64 = std::env::var("SEEDS").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
+        let seeds: u64 = std::env::var("SEEDS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0);
         if seeds > 0 {
             // Robustness: the same terrain from slightly perturbed starts.
             spec.episode.init_noise.position_xy_m = 0.002;
@@ -61,18 +78,41 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let (mut falls, mut passes, mut dsum) = (0, 0, 0.0);
             for seed in 0..seeds {
                 let mut env = Env::new(MujocoBackend::new(&scene)?, &scene, &spec)?;
-                let s = rollout(&mut env, &mut Ramp { ramp: ramp.max(1e-9), k: 0.0 }, seed, None)?;
+                let s = rollout(
+                    &mut env,
+                    &mut Ramp {
+                        ramp: ramp.max(1e-9),
+                        k: 0.0,
+                    },
+                    seed,
+                    None,
+                )?;
                 falls += usize::from(s.terminated);
                 passes += usize::from(s.passed);
                 dsum += s.distance_m;
-                line.push_str(&format!(" {:.2}{}", s.distance_m, if s.terminated { "F" } else { "" }));
+                line.push_str(&format!(
+                    " {:.2}{}",
+                    s.distance_m,
+                    if s.terminated { "F" } else { "" }
+                ));
             }
-            println!("{t:7} mean {:.3} m  passed {passes}/{seeds}  fell {falls}/{seeds} :{line}", dsum / seeds as f64);
+            println!(
+                "{t:7} mean {:.3} m  passed {passes}/{seeds}  fell {falls}/{seeds} :{line}",
+                dsum / seeds as f64
+            );
             continue;
         }
         let mut env = Env::new(MujocoBackend::new(&scene)?, &scene, &spec)?;
         env.set_tracing(true);
-        let s = rollout(&mut env, &mut Ramp { ramp: ramp.max(1e-9), k: 0.0 }, 0, None)?;
+        let s = rollout(
+            &mut env,
+            &mut Ramp {
+                ramp: ramp.max(1e-9),
+                k: 0.0,
+            },
+            0,
+            None,
+        )?;
         let trace = env.trace().unwrap_or_default();
         let (mut pitch_max, mut roll_max, mut track, mut n) = (0.0f64, 0.0f64, 0.0f64, 0usize);
         let mut duty = [0usize; 4];

@@ -1,8 +1,8 @@
 //! [`MujocoBackend`]: one `mjData` over a shared [`MujocoModel`].
 
-use crate::guard::{self, ffi, guarded, MjFatal};
-use crate::model::MujocoModel;
 use crate::NAME;
+use crate::guard::{self, MjFatal, ffi, guarded};
+use crate::model::MujocoModel;
 use mujoco_rs::mujoco_c::{mjData, mjModel, mjtState, mjtWarning};
 use mujoco_rs::prelude::{MjData, MjModel};
 use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
@@ -18,12 +18,30 @@ const STATE: u32 = mjtState::mjSTATE_INTEGRATION as u32;
 
 /// MuJoCo warnings that mean the simulation can no longer be trusted, with what they mean.
 const DIVERGENCE_WARNINGS: [(mjtWarning, &str); 6] = [
-    (mjtWarning::mjWARN_BADQPOS, "bad qpos: NaN, Inf or huge position, MuJoCo reset the data"),
-    (mjtWarning::mjWARN_BADQVEL, "bad qvel: NaN, Inf or huge velocity, MuJoCo reset the data"),
-    (mjtWarning::mjWARN_BADQACC, "bad qacc: NaN, Inf or huge acceleration, MuJoCo reset the data"),
-    (mjtWarning::mjWARN_CONTACTFULL, "contact buffer full: contacts were dropped"),
-    (mjtWarning::mjWARN_CNSTRFULL, "constraint buffer full: constraints were dropped"),
-    (mjtWarning::mjWARN_BADCTRL, "bad ctrl: a NaN, Inf or huge servo target, MuJoCo zeroed the controls"),
+    (
+        mjtWarning::mjWARN_BADQPOS,
+        "bad qpos: NaN, Inf or huge position, MuJoCo reset the data",
+    ),
+    (
+        mjtWarning::mjWARN_BADQVEL,
+        "bad qvel: NaN, Inf or huge velocity, MuJoCo reset the data",
+    ),
+    (
+        mjtWarning::mjWARN_BADQACC,
+        "bad qacc: NaN, Inf or huge acceleration, MuJoCo reset the data",
+    ),
+    (
+        mjtWarning::mjWARN_CONTACTFULL,
+        "contact buffer full: contacts were dropped",
+    ),
+    (
+        mjtWarning::mjWARN_CNSTRFULL,
+        "constraint buffer full: constraints were dropped",
+    ),
+    (
+        mjtWarning::mjWARN_BADCTRL,
+        "bad ctrl: a NaN, Inf or huge servo target, MuJoCo zeroed the controls",
+    ),
 ];
 
 /// A captured simulation state (`mjSTATE_INTEGRATION`), restorable into any backend built from the
@@ -60,16 +78,26 @@ pub struct MujocoBackend {
 
 impl std::fmt::Debug for MujocoBackend {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MujocoBackend").field("time", &self.time).field("fingerprint", &self.model.fingerprint()).finish()
+        f.debug_struct("MujocoBackend")
+            .field("time", &self.time)
+            .field("fingerprint", &self.model.fingerprint())
+            .finish()
     }
 }
 
 fn engine_err(e: MjFatal) -> BackendError {
-    BackendError::Engine { backend: NAME.to_string(), message: e.0 }
+    BackendError::Engine {
+        backend: NAME.to_string(),
+        message: e.0,
+    }
 }
 
 fn diverged(sim_time_s: f64, reason: DivergenceReason) -> BackendError {
-    BackendError::Diverged { backend: NAME.to_string(), sim_time_s, reason }
+    BackendError::Diverged {
+        backend: NAME.to_string(),
+        sim_time_s,
+        reason,
+    }
 }
 
 impl MujocoBackend {
@@ -89,9 +117,15 @@ impl MujocoBackend {
     /// [`BackendError::Engine`] if MuJoCo cannot allocate the data.
     pub fn from_model(model: Arc<MujocoModel>) -> Result<MujocoBackend, BackendError> {
         guard::install();
-        let data = MjData::try_new(model.mj().clone())
-            .map_err(|e| BackendError::Engine { backend: NAME.to_string(), message: format!("cannot allocate mjData: {e}") })?;
-        let mut b = MujocoBackend { model, data, time: 0.0 };
+        let data = MjData::try_new(model.mj().clone()).map_err(|e| BackendError::Engine {
+            backend: NAME.to_string(),
+            message: format!("cannot allocate mjData: {e}"),
+        })?;
+        let mut b = MujocoBackend {
+            model,
+            data,
+            time: 0.0,
+        };
         b.forward()?;
         Ok(b)
     }
@@ -144,7 +178,10 @@ impl MujocoBackend {
     #[inline]
     fn check(&mut self) -> Result<(), BackendError> {
         let warnings = &self.data.ffi().warning;
-        if DIVERGENCE_WARNINGS.iter().any(|(w, _)| warnings[*w as usize].number != 0) {
+        if DIVERGENCE_WARNINGS
+            .iter()
+            .any(|(w, _)| warnings[*w as usize].number != 0)
+        {
             return Err(self.warning_divergence());
         }
         let t = self.data.time();
@@ -153,7 +190,10 @@ impl MujocoBackend {
             let err = diverged(
                 t,
                 DivergenceReason::EngineWarning {
-                    message: format!("MuJoCo reset the simulation: time went from {} s to {t} s", self.time),
+                    message: format!(
+                        "MuJoCo reset the simulation: time went from {} s to {t} s",
+                        self.time
+                    ),
                 },
             );
             self.time = t;
@@ -164,10 +204,20 @@ impl MujocoBackend {
         let v = self.data.qvel();
         // NaN and Inf propagate through a sum, so one pass per vector finds them.
         if !q.iter().sum::<f64>().is_finite() {
-            return Err(diverged(t, DivergenceReason::NonFinite { quantity: "qpos".into() }));
+            return Err(diverged(
+                t,
+                DivergenceReason::NonFinite {
+                    quantity: "qpos".into(),
+                },
+            ));
         }
         if !v.iter().sum::<f64>().is_finite() {
-            return Err(diverged(t, DivergenceReason::NonFinite { quantity: "qvel".into() }));
+            return Err(diverged(
+                t,
+                DivergenceReason::NonFinite {
+                    quantity: "qvel".into(),
+                },
+            ));
         }
         Ok(())
     }
@@ -191,7 +241,12 @@ impl MujocoBackend {
             parts.push(format!("MuJoCo said: {}", logged.join(" | ")));
         }
         self.time = t;
-        diverged(t, DivergenceReason::EngineWarning { message: parts.join("; ") })
+        diverged(
+            t,
+            DivergenceReason::EngineWarning {
+                message: parts.join("; "),
+            },
+        )
     }
 
     #[inline]
@@ -204,7 +259,14 @@ impl MujocoBackend {
     /// What MuJoCo's own sensors at the IMU site read, from `sensordata`: `(framepos, framequat,
     /// velocimeter, gyro)`. After `mj_step` these describe the state *before* the step; call
     /// [`forward`](Self::forward) first to compare them with [`sensors`](PhysicsBackend::sensors).
-    pub fn mjcf_imu(&self) -> (Vector3<f64>, UnitQuaternion<f64>, Vector3<f64>, Vector3<f64>) {
+    pub fn mjcf_imu(
+        &self,
+    ) -> (
+        Vector3<f64>,
+        UnitQuaternion<f64>,
+        Vector3<f64>,
+        Vector3<f64>,
+    ) {
         let l = self.model.layout();
         let s = self.data.sensordata();
         let v3 = |a: usize| Vector3::new(s[a], s[a + 1], s[a + 2]);
@@ -228,12 +290,20 @@ impl MujocoBackend {
 
 fn check_initial(initial: &InitialState) -> Result<(), BackendError> {
     let bad = |what: &str| {
-        Err(BackendError::Engine { backend: NAME.to_string(), message: format!("initial state: {what} is not finite") })
+        Err(BackendError::Engine {
+            backend: NAME.to_string(),
+            message: format!("initial state: {what} is not finite"),
+        })
     };
     if !initial.body_position_m.iter().all(|v| v.is_finite()) {
         return bad("body position");
     }
-    if !initial.body_orientation.coords.iter().all(|v| v.is_finite()) {
+    if !initial
+        .body_orientation
+        .coords
+        .iter()
+        .all(|v| v.is_finite())
+    {
         return bad("body orientation");
     }
     if !initial.joint_angles.iter().all(|v| v.is_finite()) {
@@ -308,7 +378,12 @@ impl PhysicsBackend for MujocoBackend {
         let v = self.data.qvel();
         let (a, d) = (l.free_qpos, l.free_dof);
         let origin = Vector3::new(q[a], q[a + 1], q[a + 2]);
-        let orientation = UnitQuaternion::from_quaternion(Quaternion::new(q[a + 3], q[a + 4], q[a + 5], q[a + 6]));
+        let orientation = UnitQuaternion::from_quaternion(Quaternion::new(
+            q[a + 3],
+            q[a + 4],
+            q[a + 5],
+            q[a + 6],
+        ));
         // Free joint: linear velocity of the body origin in the world, angular velocity in body axes.
         let v_origin = Vector3::new(v[d], v[d + 1], v[d + 2]);
         let gyro = Vector3::new(v[d + 3], v[d + 4], v[d + 5]);
@@ -349,13 +424,23 @@ impl PhysicsBackend for MujocoBackend {
         let (m, _) = self.ptrs();
         let d: *const mjData = self.data.ffi();
         // SAFETY: `state` holds exactly `state_size(STATE)` numbers; errors unwind into the guard.
-        guarded(|| unsafe { ffi::mj_getState(m, d, state.as_mut_ptr(), STATE as i32) })
-            .map_err(|e| BackendError::Snapshot { backend: NAME.to_string(), message: e.0 })?;
-        Ok(MujocoSnapshot { state, fingerprint: self.model.fingerprint() })
+        guarded(|| unsafe { ffi::mj_getState(m, d, state.as_mut_ptr(), STATE as i32) }).map_err(
+            |e| BackendError::Snapshot {
+                backend: NAME.to_string(),
+                message: e.0,
+            },
+        )?;
+        Ok(MujocoSnapshot {
+            state,
+            fingerprint: self.model.fingerprint(),
+        })
     }
 
     fn restore(&mut self, snapshot: &MujocoSnapshot) -> Result<(), BackendError> {
-        let snap_err = |message: String| BackendError::Snapshot { backend: NAME.to_string(), message };
+        let snap_err = |message: String| BackendError::Snapshot {
+            backend: NAME.to_string(),
+            message,
+        };
         if snapshot.fingerprint != self.model.fingerprint() {
             return Err(snap_err(format!(
                 "the snapshot was taken from another model (fingerprint {:016x}, this model {:016x})",
@@ -365,12 +450,16 @@ impl PhysicsBackend for MujocoBackend {
         }
         let n = self.model.mj().state_size(STATE);
         if snapshot.state.len() != n {
-            return Err(snap_err(format!("the snapshot holds {} numbers, this model's state {n}", snapshot.state.len())));
+            return Err(snap_err(format!(
+                "the snapshot holds {} numbers, this model's state {n}",
+                snapshot.state.len()
+            )));
         }
         let (m, d) = self.ptrs();
         let s = snapshot.state.as_ptr();
         // SAFETY: `s` points to `state_size(STATE)` numbers; errors unwind into the guard.
-        guarded(|| unsafe { ffi::mj_setState(m, d, s, STATE as i32) }).map_err(|e| snap_err(self.recover(e).to_string()))?;
+        guarded(|| unsafe { ffi::mj_setState(m, d, s, STATE as i32) })
+            .map_err(|e| snap_err(self.recover(e).to_string()))?;
         self.time = self.data.time();
         self.forward()
     }
@@ -436,6 +525,8 @@ mod tests {
         };
         b.reset(&init).unwrap();
         init.joint_angles[3] = f64::NAN;
-        assert!(matches!(b.reset(&init), Err(BackendError::Engine { message, .. }) if message.contains("joint angle")));
+        assert!(
+            matches!(b.reset(&init), Err(BackendError::Engine { message, .. }) if message.contains("joint angle"))
+        );
     }
 }

@@ -18,7 +18,11 @@ pub const GENERATED_DIR: &str = "models/generated/mujoco";
 pub fn default_dir() -> PathBuf {
     let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
     // backends/mujoco -> the workspace root.
-    crate_dir.parent().and_then(Path::parent).unwrap_or(crate_dir).join(GENERATED_DIR)
+    crate_dir
+        .parent()
+        .and_then(Path::parent)
+        .unwrap_or(crate_dir)
+        .join(GENERATED_DIR)
 }
 
 /// `(file name, MJCF text)` for the shipped robot on every shipped terrain.
@@ -29,7 +33,10 @@ pub fn shipped_models() -> Result<Vec<(String, String)>, BackendError> {
     TerrainSpec::NAMES
         .iter()
         .map(|t| {
-            let scene = Scene::shipped(t).map_err(|e| BackendError::Build { backend: crate::NAME.into(), message: e.to_string() })?;
+            let scene = Scene::shipped(t).map_err(|e| BackendError::Build {
+                backend: crate::NAME.into(),
+                message: e.to_string(),
+            })?;
             Ok((format!("{t}.xml"), mjcf(&scene)?))
         })
         .collect()
@@ -40,7 +47,10 @@ pub fn shipped_models() -> Result<Vec<(String, String)>, BackendError> {
 /// # Errors
 /// [`BackendError::Build`] when a model does not compile or a file cannot be written.
 pub fn write_shipped(dir: &Path) -> Result<Vec<PathBuf>, BackendError> {
-    let io = |p: &Path, e: std::io::Error| BackendError::Build { backend: crate::NAME.into(), message: format!("{}: {e}", p.display()) };
+    let io = |p: &Path, e: std::io::Error| BackendError::Build {
+        backend: crate::NAME.into(),
+        message: format!("{}: {e}", p.display()),
+    };
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let mut written = vec![];
     for (name, xml) in shipped_models()? {
@@ -58,7 +68,9 @@ pub fn write_shipped(dir: &Path) -> Result<Vec<PathBuf>, BackendError> {
 pub fn drifted(dir: &Path) -> Result<Vec<String>, BackendError> {
     Ok(shipped_models()?
         .into_iter()
-        .filter(|(name, xml)| std::fs::read_to_string(dir.join(name)).ok().as_deref() != Some(xml.as_str()))
+        .filter(|(name, xml)| {
+            std::fs::read_to_string(dir.join(name)).ok().as_deref() != Some(xml.as_str())
+        })
         .map(|(name, _)| name)
         .collect())
 }

@@ -65,7 +65,8 @@ unsafe extern "C-unwind" fn handler(raw: *const mjLogMessage) {
     // SAFETY: MuJoCo passes a valid message that lives for the duration of the call.
     let m: &MjLogMessage = unsafe { &*raw };
     // Formatting panics on non-UTF-8 text; never let that escape outside a guard.
-    let text = std::panic::catch_unwind(|| text_of(m)).unwrap_or_else(|_| "<MuJoCo message that is not UTF-8>".into());
+    let text = std::panic::catch_unwind(|| text_of(m))
+        .unwrap_or_else(|_| "<MuJoCo message that is not UTF-8>".into());
     let level = std::panic::catch_unwind(|| m.level()).unwrap_or(mjtLogLevel::mjLOG_ERROR);
     match level {
         mjtLogLevel::mjLOG_ERROR => {
@@ -125,7 +126,8 @@ pub(crate) fn guarded<T>(f: impl FnOnce() -> T) -> Result<T, MjFatal> {
 #[cfg(test)]
 pub(crate) fn raise(message: &str) -> Result<(), MjFatal> {
     install();
-    let c = std::ffi::CString::new(message.replace('%', "%%").replace('\0', " ")).unwrap_or_default();
+    let c =
+        std::ffi::CString::new(message.replace('%', "%%").replace('\0', " ")).unwrap_or_default();
     guarded(|| {
         // SAFETY: a NUL-terminated format string without conversions.
         unsafe { ffi::mju_error(c.as_ptr()) }

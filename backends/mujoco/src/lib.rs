@@ -39,7 +39,7 @@ mod model;
 pub mod names;
 
 pub use backend::{MujocoBackend, MujocoSnapshot};
-pub use mjcf::{mjcf, TOUCH_SITE_SCALE};
+pub use mjcf::{TOUCH_SITE_SCALE, mjcf};
 pub use model::MujocoModel;
 pub use mujoco_rs;
 
@@ -68,7 +68,11 @@ pub fn runtime_version() -> &'static str {
 pub fn check_runtime() -> Result<(), BackendError> {
     // SAFETY: a pure query of the loaded library.
     let linked = unsafe { mujoco_rs::mujoco_c::mj_version() };
-    check_version(linked, mujoco_rs::mujoco_c::mjVERSION_HEADER, runtime_version())
+    check_version(
+        linked,
+        mujoco_rs::mujoco_c::mjVERSION_HEADER,
+        runtime_version(),
+    )
 }
 
 fn check_version(linked: i32, header: u32, linked_text: &str) -> Result<(), BackendError> {
@@ -97,8 +101,16 @@ mod tests {
     #[test]
     fn a_version_mismatch_is_a_typed_error() {
         match check_version(3016000, 3017000, "3.16.0").unwrap_err() {
-            BackendError::VersionMismatch { expected, found, install, .. } => {
-                assert!(expected.contains("3.17.0") && found.contains("3.16.0"), "{expected} / {found}");
+            BackendError::VersionMismatch {
+                expected,
+                found,
+                install,
+                ..
+            } => {
+                assert!(
+                    expected.contains("3.17.0") && found.contains("3.16.0"),
+                    "{expected} / {found}"
+                );
                 assert!(install.contains("scripts/setup-venv.sh"));
             }
             e => panic!("{e}"),

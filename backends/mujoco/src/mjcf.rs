@@ -53,7 +53,10 @@ const TERRAIN_CONTYPE: u32 = 2;
 const TERRAIN_CONAFFINITY: u32 = 1;
 
 fn build_err(message: impl Into<String>) -> BackendError {
-    BackendError::Build { backend: crate::NAME.to_string(), message: message.into() }
+    BackendError::Build {
+        backend: crate::NAME.to_string(),
+        message: message.into(),
+    }
 }
 
 /// A number as MJCF text: the shortest decimal that parses back to the same `f64`, in scientific
@@ -110,14 +113,25 @@ fn shape_attrs(shape: &GeomShape) -> String {
     match *shape {
         GeomShape::Box { half_extents } => format!(r#"type="box" size="{}""#, vec3(&half_extents)),
         GeomShape::Sphere { radius } => format!(r#"type="sphere" size="{}""#, num(radius)),
-        GeomShape::Capsule { radius, half_length } => {
-            format!(r#"type="capsule" size="{} {}""#, num(radius), num(half_length))
+        GeomShape::Capsule {
+            radius,
+            half_length,
+        } => {
+            format!(
+                r#"type="capsule" size="{} {}""#,
+                num(radius),
+                num(half_length)
+            )
         }
     }
 }
 
 fn write_geom(out: &mut String, indent: &str, g: &GeomModel) {
-    let (contype, conaffinity) = if g.collide { (ROBOT_CONTYPE, ROBOT_CONAFFINITY) } else { (0, 0) };
+    let (contype, conaffinity) = if g.collide {
+        (ROBOT_CONTYPE, ROBOT_CONAFFINITY)
+    } else {
+        (0, 0)
+    };
     let rgba = if g.foot.is_some() {
         "0.15 0.15 0.15 1"
     } else if g.collide {
@@ -153,20 +167,34 @@ fn write_inertial(out: &mut String, indent: &str, b: &BodyModel) {
 }
 
 fn check_body(b: &BodyModel) -> Result<(), BackendError> {
-    check_finite(&format!("body {} position", b.name), b.position_in_parent.as_slice())?;
+    check_finite(
+        &format!("body {} position", b.name),
+        b.position_in_parent.as_slice(),
+    )?;
     check_finite(&format!("body {} centre of mass", b.name), b.com.as_slice())?;
     check_finite(&format!("body {} inertia", b.name), b.inertia.as_slice())?;
     if !(b.mass_kg.is_finite() && b.mass_kg > 0.0) {
-        return Err(build_err(format!("body {} has mass {} kg; MuJoCo needs a positive mass", b.name, b.mass_kg)));
+        return Err(build_err(format!(
+            "body {} has mass {} kg; MuJoCo needs a positive mass",
+            b.name, b.mass_kg
+        )));
     }
     for g in &b.geoms {
         check_finite(&format!("geom {} position", g.name), g.position.as_slice())?;
-        check_finite(&format!("geom {} orientation", g.name), g.rotation.coords.as_slice())?;
+        check_finite(
+            &format!("geom {} orientation", g.name),
+            g.rotation.coords.as_slice(),
+        )?;
     }
     Ok(())
 }
 
-fn write_body(out: &mut String, model: &RobotModel, index: usize, depth: usize) -> Result<(), BackendError> {
+fn write_body(
+    out: &mut String,
+    model: &RobotModel,
+    index: usize,
+    depth: usize,
+) -> Result<(), BackendError> {
     let b = &model.bodies[index];
     check_body(b)?;
     let indent = "  ".repeat(depth);
@@ -179,7 +207,12 @@ fn write_body(out: &mut String, model: &RobotModel, index: usize, depth: usize) 
             let lowest = feet.iter().map(|f| f.z).fold(f64::INFINITY, f64::min);
             let radius = foot_radius(model);
             let z = -lowest + radius + 0.001;
-            let _ = writeln!(out, r#"{indent}<body name="{}" pos="0 0 {}">"#, names::TRUNK, num(z));
+            let _ = writeln!(
+                out,
+                r#"{indent}<body name="{}" pos="0 0 {}">"#,
+                names::TRUNK,
+                num(z)
+            );
             let _ = writeln!(out, r#"{inner}<freejoint name="{}"/>"#, names::ROOT);
             write_inertial(out, &inner, b);
             let _ = writeln!(
@@ -194,10 +227,23 @@ fn write_body(out: &mut String, model: &RobotModel, index: usize, depth: usize) 
             let (lo, hi) = jm.range_rad;
             check_finite(
                 &format!("joint {} parameters", jm.name),
-                &[lo, hi, jm.kp, jm.kd, jm.torque_limit, jm.damping, jm.armature],
+                &[
+                    lo,
+                    hi,
+                    jm.kp,
+                    jm.kd,
+                    jm.torque_limit,
+                    jm.damping,
+                    jm.armature,
+                ],
             )?;
             check_finite(&format!("joint {} axis", jm.name), jm.axis.as_slice())?;
-            let _ = writeln!(out, r#"{indent}<body name="{}" pos="{}">"#, esc(&b.name), vec3(&b.position_in_parent));
+            let _ = writeln!(
+                out,
+                r#"{indent}<body name="{}" pos="{}">"#,
+                esc(&b.name),
+                vec3(&b.position_in_parent)
+            );
             write_inertial(out, &inner, b);
             let _ = writeln!(
                 out,
@@ -214,17 +260,33 @@ fn write_body(out: &mut String, model: &RobotModel, index: usize, depth: usize) 
     for g in &b.geoms {
         write_geom(out, &inner, g);
         if let Some(leg) = g.foot {
-            if let GeomShape::Capsule { radius, half_length } = g.shape {
-                let _ = writeln!(
-                    out,
-                    r#"{inner}<site name="{}" type="capsule" size="{} {}" pos="{}" quat="{}" rgba="0.2 0.9 0.2 0.3"/>"#,
-                    names::foot_site(leg),
-                    num(TOUCH_SITE_SCALE * radius),
-                    num(half_length),
-                    vec3(&g.position),
-                    quat(&g.rotation),
-                );
-            }
+            // The touch sensor's volume: the foot's shape, TOUCH_SITE_SCALE times as thick.
+            let shape = match g.shape {
+                GeomShape::Capsule {
+                    radius,
+                    half_length,
+                } => {
+                    format!(
+                        r#"type="capsule" size="{} {}""#,
+                        num(TOUCH_SITE_SCALE * radius),
+                        num(half_length)
+                    )
+                }
+                GeomShape::Sphere { radius } => {
+                    format!(r#"type="sphere" size="{}""#, num(TOUCH_SITE_SCALE * radius))
+                }
+                GeomShape::Box { half_extents } => format!(
+                    r#"type="box" size="{}""#,
+                    vec3(&(half_extents * TOUCH_SITE_SCALE))
+                ),
+            };
+            let _ = writeln!(
+                out,
+                r#"{inner}<site name="{}" {shape} pos="{}" quat="{}" rgba="0.2 0.9 0.2 0.3"/>"#,
+                names::foot_site(leg),
+                vec3(&g.position),
+                quat(&g.rotation),
+            );
         }
     }
     for (child, c) in model.bodies.iter().enumerate() {
@@ -245,7 +307,8 @@ fn foot_radius(model: &RobotModel) -> f64 {
 }
 
 fn write_terrain(out: &mut String, terrain: &TerrainSpec) -> Result<(), BackendError> {
-    let style = format!(r#"condim="3" contype="{TERRAIN_CONTYPE}" conaffinity="{TERRAIN_CONAFFINITY}""#);
+    let style =
+        format!(r#"condim="3" contype="{TERRAIN_CONTYPE}" conaffinity="{TERRAIN_CONAFFINITY}""#);
     let _ = writeln!(
         out,
         r#"    <geom name="{}" type="plane" size="0 0 0.05" friction="{}" {style} rgba="0.55 0.6 0.55 1"/>"#,
@@ -253,15 +316,31 @@ fn write_terrain(out: &mut String, terrain: &TerrainSpec) -> Result<(), BackendE
         friction(&terrain.friction)
     );
     for o in &terrain.obstacles {
-        check_finite(&format!("obstacle {} pose", o.name), &[o.position_m.as_slice(), o.rpy_deg.as_slice()].concat())?;
+        check_finite(
+            &format!("obstacle {} pose", o.name),
+            &[o.position_m.as_slice(), o.rpy_deg.as_slice()].concat(),
+        )?;
         let shape = match o.shape {
             TerrainShape::Box { half_extents_m } => {
                 check_finite(&format!("obstacle {} size", o.name), &half_extents_m)?;
-                format!(r#"type="box" size="{}""#, vec3(&Vector3::from(half_extents_m)))
+                format!(
+                    r#"type="box" size="{}""#,
+                    vec3(&Vector3::from(half_extents_m))
+                )
             }
-            TerrainShape::Cylinder { radius_m, half_length_m } => {
-                check_finite(&format!("obstacle {} size", o.name), &[radius_m, half_length_m])?;
-                format!(r#"type="cylinder" size="{} {}""#, num(radius_m), num(half_length_m))
+            TerrainShape::Cylinder {
+                radius_m,
+                half_length_m,
+            } => {
+                check_finite(
+                    &format!("obstacle {} size", o.name),
+                    &[radius_m, half_length_m],
+                )?;
+                format!(
+                    r#"type="cylinder" size="{} {}""#,
+                    num(radius_m),
+                    num(half_length_m)
+                )
             }
         };
         let rpy = Vector3::from(o.rpy_deg.map(f64::to_radians));
@@ -292,8 +371,14 @@ fn write_terrain(out: &mut String, terrain: &TerrainSpec) -> Result<(), BackendE
 /// terrain fails validation, or a value is not finite.
 pub fn mjcf(scene: &Scene) -> Result<String, BackendError> {
     let model = RobotModel::compile(&scene.robot).map_err(|e| build_err(e.to_string()))?;
-    scene.terrain.validate().map_err(|e| build_err(e.to_string()))?;
-    check_finite("timestep and gravity", &[model.timestep_s, model.gravity_mps2])?;
+    scene
+        .terrain
+        .validate()
+        .map_err(|e| build_err(e.to_string()))?;
+    check_finite(
+        "timestep and gravity",
+        &[model.timestep_s, model.gravity_mps2],
+    )?;
     let mut out = String::with_capacity(16 * 1024);
     let _ = writeln!(
         out,
@@ -301,17 +386,31 @@ pub fn mjcf(scene: &Scene) -> Result<String, BackendError> {
         model.name.replace("--", "- -"),
         scene.terrain.name.replace("--", "- -")
     );
-    let _ = writeln!(out, r#"<mujoco model="{} on {}">"#, esc(&model.name), esc(&scene.terrain.name));
-    let _ = writeln!(out, r#"  <compiler angle="radian" eulerseq="XYZ" inertiafromgeom="false" autolimits="false"/>"#);
+    let _ = writeln!(
+        out,
+        r#"<mujoco model="{} on {}">"#,
+        esc(&model.name),
+        esc(&scene.terrain.name)
+    );
+    let _ = writeln!(
+        out,
+        r#"  <compiler angle="radian" eulerseq="XYZ" inertiafromgeom="false" autolimits="false"/>"#
+    );
     let _ = writeln!(
         out,
         r#"  <option timestep="{}" gravity="0 0 {}" integrator="implicitfast" cone="elliptic" noslip_iterations="5"/>"#,
         num(model.timestep_s),
         num(-model.gravity_mps2)
     );
-    let _ = writeln!(out, r#"  <visual><global offwidth="1280" offheight="720"/></visual>"#);
+    let _ = writeln!(
+        out,
+        r#"  <visual><global offwidth="1280" offheight="720"/></visual>"#
+    );
     let _ = writeln!(out, "  <worldbody>");
-    let _ = writeln!(out, r#"    <light name="sun" pos="0 0 2" dir="0 0 -1" directional="true"/>"#);
+    let _ = writeln!(
+        out,
+        r#"    <light name="sun" pos="0 0 2" dir="0 0 -1" directional="true"/>"#
+    );
     write_terrain(&mut out, &scene.terrain)?;
     write_body(&mut out, &model, 0, 2)?;
     let _ = writeln!(out, "  </worldbody>");
@@ -334,14 +433,43 @@ pub fn mjcf(scene: &Scene) -> Result<String, BackendError> {
     let _ = writeln!(out, "  </actuator>");
     let _ = writeln!(out, "  <sensor>");
     let imu = names::IMU;
-    let _ = writeln!(out, r#"    <framepos name="{}" objtype="site" objname="{imu}"/>"#, names::SENSOR_POS);
-    let _ = writeln!(out, r#"    <framequat name="{}" objtype="site" objname="{imu}"/>"#, names::SENSOR_QUAT);
-    let _ = writeln!(out, r#"    <velocimeter name="{}" site="{imu}"/>"#, names::SENSOR_VEL);
-    let _ = writeln!(out, r#"    <gyro name="{}" site="{imu}"/>"#, names::SENSOR_GYRO);
-    let _ = writeln!(out, r#"    <framelinvel name="{}" objtype="site" objname="{imu}"/>"#, names::SENSOR_LINVEL);
-    let _ = writeln!(out, r#"    <accelerometer name="{}" site="{imu}"/>"#, names::SENSOR_ACC);
+    let _ = writeln!(
+        out,
+        r#"    <framepos name="{}" objtype="site" objname="{imu}"/>"#,
+        names::SENSOR_POS
+    );
+    let _ = writeln!(
+        out,
+        r#"    <framequat name="{}" objtype="site" objname="{imu}"/>"#,
+        names::SENSOR_QUAT
+    );
+    let _ = writeln!(
+        out,
+        r#"    <velocimeter name="{}" site="{imu}"/>"#,
+        names::SENSOR_VEL
+    );
+    let _ = writeln!(
+        out,
+        r#"    <gyro name="{}" site="{imu}"/>"#,
+        names::SENSOR_GYRO
+    );
+    let _ = writeln!(
+        out,
+        r#"    <framelinvel name="{}" objtype="site" objname="{imu}"/>"#,
+        names::SENSOR_LINVEL
+    );
+    let _ = writeln!(
+        out,
+        r#"    <accelerometer name="{}" site="{imu}"/>"#,
+        names::SENSOR_ACC
+    );
     for f in &model.feet {
-        let _ = writeln!(out, r#"    <touch name="{}" site="{}"/>"#, names::touch(f.leg), names::foot_site(f.leg));
+        let _ = writeln!(
+            out,
+            r#"    <touch name="{}" site="{}"/>"#,
+            names::touch(f.leg),
+            names::foot_site(f.leg)
+        );
     }
     let _ = writeln!(out, "  </sensor>");
     let _ = writeln!(out, "</mujoco>");
@@ -354,9 +482,23 @@ mod tests {
 
     #[test]
     fn numbers_round_trip_exactly() {
-        for x in [0.002, 1.0 / 3.0, -1e-9, 2.5e-8, 9.81, 0.0365, -0.0, 8.742895077720208e-8, -4.1880491829631663e-20] {
+        for x in [
+            0.002,
+            1.0 / 3.0,
+            -1e-9,
+            2.5e-8,
+            9.81,
+            0.0365,
+            -0.0,
+            8.742895077720208e-8,
+            -4.1880491829631663e-20,
+        ] {
             let s = num(x);
-            assert_eq!(s.parse::<f64>().unwrap(), if x == 0.0 { 0.0 } else { x }, "{s}");
+            assert_eq!(
+                s.parse::<f64>().unwrap(),
+                if x == 0.0 { 0.0 } else { x },
+                "{s}"
+            );
         }
         assert_eq!(num(-0.0), "0");
         assert_eq!(num(2.5e-8), "2.5e-8");
@@ -377,7 +519,9 @@ mod tests {
         let mut scene = Scene::shipped("flat").unwrap();
         scene.robot.servo.torque_limit_nm = -1.0;
         match mjcf(&scene).unwrap_err() {
-            BackendError::Build { message, .. } => assert!(message.contains("torque_limit"), "{message}"),
+            BackendError::Build { message, .. } => {
+                assert!(message.contains("torque_limit"), "{message}")
+            }
             e => panic!("{e}"),
         }
     }
@@ -391,7 +535,10 @@ mod tests {
             assert_eq!(xml.matches("<touch ").count(), 4);
             assert_eq!(xml.matches("<body ").count(), 9);
             assert_eq!(xml.matches(r#"type="hinge""#).count(), 8);
-            assert_eq!(xml.matches(r#"<geom name="terrain/"#).count(), scene.terrain.obstacles.len());
+            assert_eq!(
+                xml.matches(r#"<geom name="terrain/"#).count(),
+                scene.terrain.obstacles.len()
+            );
             assert_eq!(xml.matches(r#"type="plane""#).count(), 1);
         }
     }

@@ -1,6 +1,6 @@
 //! One compiled MuJoCo model with every address the backend needs resolved once.
 
-use crate::{guard, mjcf, names, NAME};
+use crate::{NAME, guard, mjcf, names};
 use mujoco_rs::prelude::{MjModel, MjtObjBase};
 use rat_core::error::BackendError;
 use rat_core::leg::{Leg, NUM_JOINTS};
@@ -65,14 +65,18 @@ pub struct MujocoModel {
 }
 
 fn build_err(message: impl Into<String>) -> BackendError {
-    BackendError::Build { backend: NAME.to_string(), message: message.into() }
+    BackendError::Build {
+        backend: NAME.to_string(),
+        message: message.into(),
+    }
 }
 
 fn id(mj: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize, BackendError> {
     if name.contains('\0') {
         return Err(build_err(format!("name {name:?} contains a NUL character")));
     }
-    mj.name_to_id(kind, name).ok_or_else(|| build_err(format!("the compiled model has no {kind:?} named `{name}`")))
+    mj.name_to_id(kind, name)
+        .ok_or_else(|| build_err(format!("the compiled model has no {kind:?} named `{name}`")))
 }
 
 fn addr(v: i32, what: &str) -> Result<usize, BackendError> {
@@ -95,13 +99,21 @@ impl MujocoModel {
     fn from_xml(xml: String, robot: RobotModel) -> Result<MujocoModel, BackendError> {
         crate::check_runtime()?;
         guard::install();
-        let mj = MjModel::from_xml_string(&xml).map_err(|e| build_err(format!("MuJoCo rejected the model: {e}")))?;
+        let mj = MjModel::from_xml_string(&xml)
+            .map_err(|e| build_err(format!("MuJoCo rejected the model: {e}")))?;
         guard::clear_warnings();
         let layout = Self::resolve(&mj, &robot)?;
         let mut h = std::collections::hash_map::DefaultHasher::new();
         xml.hash(&mut h);
         let timestep = mj.opt().timestep;
-        Ok(MujocoModel { mj: Arc::new(mj), layout, robot, xml, fingerprint: h.finish(), timestep })
+        Ok(MujocoModel {
+            mj: Arc::new(mj),
+            layout,
+            robot,
+            xml,
+            fingerprint: h.finish(),
+            timestep,
+        })
     }
 
     fn resolve(mj: &MjModel, robot: &RobotModel) -> Result<Layout, BackendError> {

@@ -1,13 +1,18 @@
 //! Bit-identical rollouts: the same seed twice, and two simulations of one shared model on two
 //! threads.
-use rat_core::rollout::{rollout, RolloutSummary};
-use rat_core::spec::{EnvSpec, Scene};
 use rat_core::Env;
+use rat_core::rollout::{RolloutSummary, rollout};
+use rat_core::spec::{EnvSpec, Scene};
 use rat_mujoco::{MujocoBackend, MujocoModel};
 use rat_policies::OpenLoopTrot;
 use std::sync::Arc;
 
-fn run(model: Arc<MujocoModel>, scene: &Scene, seed: u64, rl_steps: u64) -> (RolloutSummary, Vec<rat_core::env::TraceSample>) {
+fn run(
+    model: Arc<MujocoModel>,
+    scene: &Scene,
+    seed: u64,
+    rl_steps: u64,
+) -> (RolloutSummary, Vec<rat_core::env::TraceSample>) {
     let mut spec = EnvSpec::shipped();
     spec.episode.init_noise.position_xy_m = 0.005;
     spec.episode.init_noise.joint_rad = 0.02;
@@ -17,7 +22,10 @@ fn run(model: Arc<MujocoModel>, scene: &Scene, seed: u64, rl_steps: u64) -> (Rol
     (s, env.trace().unwrap().to_vec())
 }
 
-fn assert_identical(a: &(RolloutSummary, Vec<rat_core::env::TraceSample>), b: &(RolloutSummary, Vec<rat_core::env::TraceSample>)) {
+fn assert_identical(
+    a: &(RolloutSummary, Vec<rat_core::env::TraceSample>),
+    b: &(RolloutSummary, Vec<rat_core::env::TraceSample>),
+) {
     // Every field of the summary, the trajectory included (`==` on f64 is bitwise here: no NaN).
     assert_eq!(a.0, b.0);
     assert_eq!(a.0.trajectory.len(), b.0.trajectory.len());
@@ -36,7 +44,11 @@ fn same_seed_twice_is_bit_identical() {
     let a = run(Arc::new(MujocoModel::new(&scene).unwrap()), &scene, 11, 40);
     let b = run(Arc::new(MujocoModel::new(&scene).unwrap()), &scene, 11, 40);
     assert_identical(&a, &b);
-    assert!(a.0.distance_m.abs() > 1e-3, "the robot moved: {}", a.0.distance_m);
+    assert!(
+        a.0.distance_m.abs() > 1e-3,
+        "the robot moved: {}",
+        a.0.distance_m
+    );
     // A different seed gives a different start (the noise is on), so the comparison can fail.
     let c = run(Arc::new(MujocoModel::new(&scene).unwrap()), &scene, 12, 40);
     assert_ne!(a.0.trajectory, c.0.trajectory);

@@ -1,12 +1,17 @@
 //! Real divergences end in typed errors; the process survives and the backend is usable again.
-use rat_core::error::{BackendError, DivergenceReason};
 use rat_core::env::Termination;
+use rat_core::error::{BackendError, DivergenceReason};
 use rat_core::spec::{EnvSpec, Scene};
 use rat_core::{Env, PhysicsBackend};
 use rat_mujoco::MujocoBackend;
 
 fn standing(scene: &Scene) -> Env<MujocoBackend> {
-    let mut env = Env::new(MujocoBackend::new(scene).unwrap(), scene, &EnvSpec::shipped()).unwrap();
+    let mut env = Env::new(
+        MujocoBackend::new(scene).unwrap(),
+        scene,
+        &EnvSpec::shipped(),
+    )
+    .unwrap();
     let init = env.initial_state(0);
     env.backend_mut().reset(&init).unwrap();
     env.backend_mut().set_joint_targets(&init.joint_targets);
@@ -23,7 +28,11 @@ fn nan_in_qvel_is_a_divergence_then_the_backend_recovers() {
     }
     b.data_mut().qvel_mut()[7] = f64::NAN;
     match b.step().unwrap_err() {
-        BackendError::Diverged { backend, reason: DivergenceReason::EngineWarning { message }, .. } => {
+        BackendError::Diverged {
+            backend,
+            reason: DivergenceReason::EngineWarning { message },
+            ..
+        } => {
             assert_eq!(backend, "mujoco");
             assert!(message.contains("qvel"), "{message}");
         }
@@ -53,13 +62,26 @@ fn absurd_gains_diverge_with_a_reason_and_end_the_episode() {
     scene.robot.servo.armature_kgm2 = 0.0;
     scene.robot.servo.kd_nms_per_rad = 0.0;
     scene.robot.servo.joint_damping_nms_per_rad = 0.0;
-    let mut env = Env::new(MujocoBackend::new(&scene).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
+    let mut env = Env::new(
+        MujocoBackend::new(&scene).unwrap(),
+        &scene,
+        &EnvSpec::shipped(),
+    )
+    .unwrap();
     // The settling phase already diverges: reset reports it as a backend error.
     match env.reset(0).unwrap_err() {
-        rat_core::EnvError::Backend(BackendError::Diverged { reason, sim_time_s, .. }) => {
+        rat_core::EnvError::Backend(BackendError::Diverged {
+            reason, sim_time_s, ..
+        }) => {
             assert!(sim_time_s > 0.0);
             let text = reason.to_string();
-            assert!(text.contains("qacc") || text.contains("qvel") || text.contains("qpos") || text.contains("non-finite"), "{text}");
+            assert!(
+                text.contains("qacc")
+                    || text.contains("qvel")
+                    || text.contains("qpos")
+                    || text.contains("non-finite"),
+                "{text}"
+            );
         }
         other => panic!("expected a divergence, got {other:?}"),
     }
@@ -76,7 +98,10 @@ fn absurd_gains_diverge_with_a_reason_and_end_the_episode() {
             break;
         }
     }
-    assert!(matches!(ended, Some(Termination::Diverged { .. })), "{ended:?}");
+    assert!(
+        matches!(ended, Some(Termination::Diverged { .. })),
+        "{ended:?}"
+    );
 }
 
 #[test]

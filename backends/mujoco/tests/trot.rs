@@ -1,15 +1,20 @@
 //! The open-loop trot (a = 1, the default gait, 200 RL steps) against the authors' results:
 //! flat 2.95 m (0.157 m/s), uphill 2.53 m, stuck at the first obstacle of planks (0.37 m), logs
 //! (0.64 m) and stairs (0.47 m). What `rat-bench rollout --backend mujoco --policy trot` runs.
-use rat_core::rollout::{rollout, RolloutSummary};
-use rat_core::spec::{EnvSpec, Scene};
 use rat_core::Env;
+use rat_core::rollout::{RolloutSummary, rollout};
+use rat_core::spec::{EnvSpec, Scene};
 use rat_mujoco::MujocoBackend;
 use rat_policies::OpenLoopTrot;
 
 fn trot(terrain: &str) -> RolloutSummary {
     let scene = Scene::shipped(terrain).unwrap();
-    let mut env = Env::new(MujocoBackend::new(&scene).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
+    let mut env = Env::new(
+        MujocoBackend::new(&scene).unwrap(),
+        &scene,
+        &EnvSpec::shipped(),
+    )
+    .unwrap();
     let s = rollout(&mut env, &mut OpenLoopTrot::default(), 0, None).unwrap();
     eprintln!(
         "{terrain}: {:.3} m, {:.4} m/s, passed {}, terminated {} ({:?})",
@@ -21,9 +26,17 @@ fn trot(terrain: &str) -> RolloutSummary {
 #[test]
 fn flat_walks_at_the_authors_speed_without_falling() {
     let s = trot("flat");
-    assert_eq!(s.rl_steps, 200, "the episode ended early: {:?}", s.termination);
+    assert_eq!(
+        s.rl_steps, 200,
+        "the episode ended early: {:?}",
+        s.termination
+    );
     assert!(s.truncated && !s.terminated, "{:?}", s.termination);
-    assert!((0.10..=0.25).contains(&s.mean_speed_mps), "flat mean speed {} m/s", s.mean_speed_mps);
+    assert!(
+        (0.10..=0.25).contains(&s.mean_speed_mps),
+        "flat mean speed {} m/s",
+        s.mean_speed_mps
+    );
     assert!(s.passed);
 }
 
