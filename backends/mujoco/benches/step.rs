@@ -57,5 +57,49 @@ fn step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, step);
+/// The per-step costs the env adds around `mj_step` on the backend's side: reading the sensors
+/// and the divergence checks (`step` minus `raw_step`).
+fn overhead(c: &mut Criterion) {
+    let scene = Scene::shipped("flat").unwrap();
+    let mut env = Env::new(
+        MujocoBackend::new(&scene).unwrap(),
+        &scene,
+        &EnvSpec::shipped(),
+    )
+    .unwrap();
+    env.reset(0).unwrap();
+    env.step(&[1.0; 4]).unwrap();
+    let b = env.backend_mut();
+    let mut group = c.benchmark_group("mujoco_backend_overhead");
+    group.bench_function("sensors", |bench| {
+        bench.iter(|| black_box(b.sensors().unwrap()))
+    });
+    let snapshot = b.snapshot().unwrap();
+    for (name, checked) in [("raw_step", false), ("step", true)] {
+        group.bench_function(name, |bench| {
+            bench.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                let mut done = 0u64;
+                while done < iters {
+                    b.restore(&snapshot).unwrap();
+                    let n = (iters - done).min(200);
+                    let t = Instant::now();
+                    for _ in 0..n {
+                        if checked {
+                            b.step().unwrap();
+                        } else {
+                            b.raw_step().unwrap();
+                        }
+                    }
+                    total += t.elapsed();
+                    done += n;
+                }
+                total
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, step, overhead);
 criterion_main!(benches);
