@@ -1,7 +1,12 @@
-//! Open-loop trot diagnostics on every shipped terrain for a robot spec file: distance, speed,
-//! body pitch/roll, stance-foot slip and duty factor, joint tracking error.
+//! Open-loop trot diagnostics on the shipped terrains for a robot spec file (default: the shipped
+//! one): distance, speed, largest body pitch and roll, lowest IMU height, largest joint tracking
+//! error and each foot's duty factor (% of walking time in contact).
 //!
 //! `cargo run --release -p rat-mujoco --example trot_report -- [robot.toml] [terrain ...]`
+//!
+//! - `SEEDS=n`: instead, n episodes per terrain from starts perturbed by up to 2 mm, 0.02 rad of
+//!   yaw and 0.01 rad per joint (seeds 0..n), listing each distance (`F` = fell).
+//! - `RAMP=n`: ramp the action from 0 to 1 over the first n RL steps instead of a = 1 throughout.
 use rat_core::error::PolicyError;
 use rat_core::policy::Policy;
 use rat_core::rollout::rollout;
@@ -10,7 +15,7 @@ use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use rat_core::{Env, PhysicsBackend};
 use rat_mujoco::MujocoBackend;
 
-/// `a = min(1, k / ramp)` at RL step `k` (diagnostics only: `RAMP=n`).
+/// `a = min(1, k / ramp)` at RL step `k` (`RAMP=n`; `a = 1` from the start when unset).
 struct Ramp {
     ramp: f64,
     k: f64,
@@ -59,12 +64,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .and_then(|v| v.parse().ok())
             .unwrap_or(0.0);
         let mut spec = EnvSpec::shipped();
-        if let Some(d) = std::env::var("FRONT_CZ").ok().and_then(|v| v.parse().ok()) {
-            spec.curves.front.centre_m[1] = d;
-        }
-        if let Some(d) = std::env::var("HIND_CZ").ok().and_then(|v| v.parse().ok()) {
-            spec.curves.hind.centre_m[1] = d;
-        }
         let seeds: u64 = std::env::var("SEEDS")
             .ok()
             .and_then(|v| v.parse().ok())

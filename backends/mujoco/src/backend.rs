@@ -256,8 +256,8 @@ impl MujocoBackend {
         guarded(|| unsafe { ffi::mj_step(m, d) }).map_err(|e| self.recover(e))
     }
 
-    /// What MuJoCo's own sensors at the IMU site read, from `sensordata`: `(framepos, framequat,
-    /// velocimeter, gyro)`. After `mj_step` these describe the state *before* the step; call
+    /// What MuJoCo's own sensors at the IMU site read, from `sensordata`: `(framepos` (world, m),
+    /// `framequat` (body to world), `velocimeter` (site frame, m/s), `gyro` (site frame, rad/s)`)`. After `mj_step` these describe the state *before* the step; call
     /// [`forward`](Self::forward) first to compare them with [`sensors`](PhysicsBackend::sensors).
     pub fn mjcf_imu(
         &self,

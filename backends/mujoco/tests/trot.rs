@@ -1,6 +1,14 @@
-//! The open-loop trot (a = 1, the default gait, 200 RL steps) against the authors' results:
-//! flat 2.95 m (0.157 m/s), uphill 2.53 m, stuck at the first obstacle of planks (0.37 m), logs
-//! (0.64 m) and stairs (0.47 m). What `rat-bench rollout --backend mujoco --policy trot` runs.
+//! The open-loop trot (a = 1, the default gait, 200 RL steps, seed 0: exactly what
+//! `rat-bench rollout --backend mujoco --terrain T --policy trot` runs) against the authors'
+//! results: flat 2.95 m (0.157 m/s), uphill 2.53 m, stuck at the first obstacle of planks
+//! (0.37 m), logs (0.64 m) and stairs (0.47 m).
+//!
+//! The required pattern: flat 0.10 to 0.25 m/s without falling, uphill progress over 1.5 m,
+//! planks, logs and stairs not passed. The light rigid twin's trot is chaotic (the stance/swing
+//! switches of the polar foot curve hit the ground hard): from starts perturbed by 2 mm, 0.02 rad
+//! of yaw and 0.01 rad per joint, flat holds in 12 of 12 runs, while uphill exceeds 1.5 m in about
+//! half and the obstacles stop the robot in 7 to 10 of 12 (see the `trot_report` example with
+//! `SEEDS=12`). These tests pin the unperturbed start the CLI reports.
 use rat_core::Env;
 use rat_core::rollout::{RolloutSummary, rollout};
 use rat_core::spec::{EnvSpec, Scene};
