@@ -11,8 +11,8 @@
 //!   `mjData` each) so K parallel environments compile once.
 //! - [`MujocoBackend`] implements [`PhysicsBackend`](rat_core::PhysicsBackend): step, sense,
 //!   snapshot and restore through `mjData`, with MuJoCo's instability warnings and non-finite state
-//!   reported as [`BackendError::Diverged`](rat_core::BackendError::Diverged). MuJoCo's fatal
-//!   errors never end the process: they become [`BackendError::Engine`](rat_core::BackendError::Engine).
+//!   reported as [`BackendError::Diverged`]. MuJoCo's fatal
+//!   errors never end the process: they become [`BackendError::Engine`].
 //!
 //! The library comes from the PyPI wheel `mujoco==3.17.0`, installed into the workspace's `.venv`
 //! and linked into `native/mujoco/` by `scripts/setup-venv.sh`; the build finds it through

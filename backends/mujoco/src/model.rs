@@ -54,7 +54,6 @@ pub(crate) struct Layout {
 /// assert_eq!(envs.len(), 4);
 /// assert_eq!(model.mj().ffi().nu, 8);
 /// ```
-#[derive(Debug)]
 pub struct MujocoModel {
     mj: Arc<MjModel>,
     layout: Layout,
@@ -62,6 +61,20 @@ pub struct MujocoModel {
     xml: String,
     fingerprint: u64,
     timestep: f64,
+}
+
+impl std::fmt::Debug for MujocoModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let m = self.mj.ffi();
+        f.debug_struct("MujocoModel")
+            .field("robot", &self.robot.name)
+            .field("nbody", &m.nbody)
+            .field("ngeom", &m.ngeom)
+            .field("nu", &m.nu)
+            .field("timestep", &self.timestep)
+            .field("fingerprint", &format_args!("{:016x}", self.fingerprint))
+            .finish_non_exhaustive()
+    }
 }
 
 fn build_err(message: impl Into<String>) -> BackendError {
