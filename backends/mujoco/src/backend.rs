@@ -142,7 +142,9 @@ impl MujocoBackend {
 
     /// The MuJoCo data, writable, for diagnostics and experiments (perturbing the state, applying
     /// forces). Writing invalid values is caught by the next [`step`](PhysicsBackend::step) as a
-    /// divergence.
+    /// divergence. mujoco-rs's own methods on it (`step`, `forward`, ...) bypass this crate's
+    /// error guard: a fatal MuJoCo error inside them ends the process, as MuJoCo's default does;
+    /// use this backend's methods for anything that can fail.
     pub fn data_mut(&mut self) -> &mut MjData<Arc<MjModel>> {
         &mut self.data
     }

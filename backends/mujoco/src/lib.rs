@@ -14,6 +14,11 @@
 //!   reported as [`BackendError::Diverged`]. MuJoCo's fatal
 //!   errors never end the process: they become [`BackendError::Engine`].
 //!
+//! The first model or backend built installs a process-wide MuJoCo log handler (replacing
+//! MuJoCo's default, which also writes `MUJOCO_LOG.TXT`, and mujoco-rs's logging hook, which must
+//! not be installed alongside): fatal errors inside this crate's calls become typed errors,
+//! warnings feed the divergence reasons.
+//!
 //! The library comes from the PyPI wheel `mujoco==3.17.0`, installed into the workspace's `.venv`
 //! and linked into `native/mujoco/` by `scripts/setup-venv.sh`; the build finds it through
 //! `.cargo/config.toml` and embeds its directory as the binaries' RUNPATH.
