@@ -70,6 +70,14 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write the generated MJCF of every shipped terrain (default: models/generated/mujoco/), for
+    /// MuJoCo's own viewer and Python bindings.
+    #[cfg(feature = "mujoco")]
+    ExportModels {
+        /// Output directory.
+        #[arg(long)]
+        dir: Option<std::path::PathBuf>,
+    },
 }
 
 fn policy_from_arg(arg: &str) -> Result<Box<dyn Policy>, BenchError> {
@@ -86,6 +94,12 @@ fn print_json<T: serde::Serialize>(v: &T) {
     );
 }
 
+// Without any backend feature `with_backend!` only reports "not compiled", leaving the arguments
+// prepared for it unused.
+#[cfg_attr(
+    not(any(feature = "rapier", feature = "mujoco", feature = "pybullet")),
+    allow(unused_variables, unused_mut)
+)]
 fn run(cli: Cli) -> Result<(), BenchError> {
     match cli.command {
         Command::Rollout {
@@ -165,6 +179,13 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                     report.env_steps_per_second,
                     report.overhead_percent
                 );
+            }
+        }
+        #[cfg(feature = "mujoco")]
+        Command::ExportModels { dir } => {
+            let dir = dir.unwrap_or_else(rat_mujoco::export::default_dir);
+            for path in rat_mujoco::export::write_shipped(&dir)? {
+                println!("{}", path.display());
             }
         }
     }
