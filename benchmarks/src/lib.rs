@@ -5,6 +5,7 @@
 pub mod backends;
 pub mod error;
 pub mod plot;
+pub mod report;
 pub mod run;
 pub mod train;
 

@@ -46,6 +46,18 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The main job: the open-loop trot on every terrain and every compiled backend, as a table.
+    Report {
+        /// Backends to run (comma-separated, or `all` for every compiled one).
+        #[arg(long, default_value = "all")]
+        backends: String,
+        /// RL steps per episode.
+        #[arg(long, default_value_t = 200)]
+        rl_steps: u64,
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Train a Gaussian MLP policy with PPO; writes checkpoint.json, policy.json, progress.csv and
     /// curve.svg into --out.
     Train {
@@ -102,6 +114,14 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write the generated MJCF of every shipped terrain (default: models/generated/mujoco/), for
+    /// MuJoCo's own viewer and Python bindings.
+    #[cfg(feature = "mujoco")]
+    ExportModels {
+        /// Output directory.
+        #[arg(long)]
+        dir: Option<std::path::PathBuf>,
+    },
 }
 
 /// The policy of `--policy` and, for a policy file, the env spec it was trained in.
@@ -123,12 +143,14 @@ fn print_json<T: serde::Serialize>(v: &T) {
     );
 }
 
+// Without any backend feature `with_backend!` only reports "not compiled", leaving the arguments
+// prepared for it unused.
+#[cfg_attr(
+    not(any(feature = "rapier", feature = "mujoco", feature = "pybullet")),
+    allow(unused_variables, unused_mut)
+)]
 fn run(cli: Cli) -> Result<(), BenchError> {
     match cli.command {
-        #[cfg_attr(
-            not(any(feature = "rapier", feature = "mujoco", feature = "pybullet")),
-            allow(unused_variables, unused_mut)
-        )]
         Command::Rollout {
             backend,
             terrain,
@@ -165,12 +187,25 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                 );
             }
         }
-        // Without a backend feature the backend arms of the macros are compiled out, and the values
-        // they would consume look unused.
-        #[cfg_attr(
-            not(any(feature = "rapier", feature = "mujoco", feature = "pybullet")),
-            allow(unused_variables)
-        )]
+        Command::Report {
+            backends,
+            rl_steps,
+            json,
+        } => {
+            let kinds = BackendKind::parse_list(&backends)?;
+            if kinds.is_empty() {
+                return Err(BenchError::NotCompiled {
+                    name: "rapier".into(),
+                    compiled: vec![],
+                });
+            }
+            let rows = rat_bench::report::trot_table(&kinds, rl_steps)?;
+            if json {
+                print_json(&rows);
+            } else {
+                print!("{}", rat_bench::report::markdown_table(&rows));
+            }
+        }
         Command::Train {
             backend,
             terrain,
@@ -243,19 +278,15 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                 );
             }
         }
-        #[cfg_attr(
-            not(any(feature = "rapier", feature = "mujoco", feature = "pybullet")),
-            allow(unused_variables)
-        )]
         Command::BenchStep {
             backend,
             terrain,
             steps,
             json,
         } => {
+            let kind = BackendKind::parse_compiled(&backend)?;
             let scene = Scene::shipped(&terrain)?;
             let env_spec = EnvSpec::shipped();
-            let kind = BackendKind::parse_compiled(&backend)?;
             let report: StepBenchReport =
                 with_backend!(kind, &scene, |b| bench_step(b, &scene, &env_spec, steps))?;
             if json {
@@ -269,6 +300,13 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                     report.env_steps_per_second,
                     report.overhead_percent
                 );
+            }
+        }
+        #[cfg(feature = "mujoco")]
+        Command::ExportModels { dir } => {
+            let dir = dir.unwrap_or_else(rat_mujoco::export::default_dir);
+            for path in rat_mujoco::export::write_shipped(&dir)? {
+                println!("{}", path.display());
             }
         }
     }

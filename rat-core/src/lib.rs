@@ -20,14 +20,17 @@
 pub use nalgebra;
 
 pub mod backend;
+pub mod canonical;
 pub mod cluster;
 pub mod env;
 pub mod error;
+mod fastmath;
 pub mod kinematics;
 pub mod leg;
 pub mod mapping;
 pub mod model;
 pub mod policy;
+pub mod randomization;
 pub mod rollout;
 pub mod spec;
 #[cfg(feature = "testing")]
