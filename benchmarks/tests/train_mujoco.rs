@@ -1,0 +1,95 @@
+//! `rat-bench train` on the MuJoCo backend (feature `mujoco`): outputs, a stopped and resumed run
+//! that is bit-identical to an uninterrupted one on real physics (2 workers, episodes in progress
+//! at the checkpoint), and the trained policy file rolled out deterministically.
+#![cfg(feature = "mujoco")]
+
+use rat_bench::run::rollout_report;
+use rat_bench::train::{TrainOptions, TrainSummary, train};
+use rat_bench::{BackendKind, BenchError, with_backend, with_backend_factory};
+use rat_core::spec::{EnvSpec, Scene};
+use rat_policies::checkpoint::{Checkpoint, PolicyFile};
+use rat_policies::{PpoConfig, TrainSetup};
+use std::path::Path;
+
+fn setup() -> TrainSetup {
+    let mut config = PpoConfig::shipped();
+    config.n_steps = 96;
+    config.n_epochs = 2;
+    let mut env_spec = EnvSpec::shipped();
+    env_spec.episode.max_rl_steps = 40;
+    TrainSetup {
+        scene: Scene::shipped("planks").unwrap(),
+        env_spec,
+        config,
+        seed: 9,
+        num_envs: 2,
+    }
+}
+
+fn run(out: &Path, max_updates: Option<u64>, resume: bool) -> Result<TrainSummary, BenchError> {
+    let opts = TrainOptions {
+        rl_steps: 576,
+        out: out.to_path_buf(),
+        resume,
+        checkpoint_every: 1,
+        max_updates,
+        progress: false,
+    };
+    let kind = BackendKind::parse_compiled("mujoco")?;
+    with_backend_factory!(kind, |factory| train(setup(), factory, &opts))
+}
+
+fn timeless(mut c: Checkpoint) -> Checkpoint {
+    c.wall_seconds = 0.0;
+    for r in &mut c.history {
+        r.wall_seconds = 0.0;
+        r.collect_seconds = 0.0;
+        r.update_seconds = 0.0;
+    }
+    c
+}
+
+#[test]
+fn mujoco_training_resumes_bit_identically_and_its_policy_rolls_out() -> Result<(), BenchError> {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let full = run(&a, None, false)?;
+    assert_eq!(
+        (full.backend.as_str(), full.rl_steps, full.updates),
+        ("mujoco", 576, 3)
+    );
+    assert!(full.physics_steps > 576 * 47 && full.peak_rss_mb.is_some());
+    assert_eq!(run(&b, Some(1), false)?.rl_steps, 192);
+    let resumed = run(&b, None, true)?;
+    assert_eq!((resumed.start_rl_steps, resumed.rl_steps), (192, 576));
+    let ck = Checkpoint::load(b.join("checkpoint.json")).unwrap();
+    assert!(
+        ck.envs.iter().any(|e| e.episode_length > 0),
+        "episodes in progress at the checkpoint"
+    );
+    assert_eq!(
+        timeless(ck),
+        timeless(Checkpoint::load(a.join("checkpoint.json")).unwrap())
+    );
+
+    let file = PolicyFile::load(a.join("policy.json")).unwrap();
+    let scene = Scene::shipped("planks").unwrap();
+    let kind = BackendKind::parse_compiled("mujoco")?;
+    let mut distances = vec![];
+    for _ in 0..2 {
+        let mut p = file.to_policy();
+        let r = with_backend!(kind, &scene, |bk| rollout_report(
+            bk,
+            &scene,
+            &file.env_spec,
+            &mut p,
+            "policy.json",
+            0,
+            40
+        ))?;
+        assert_eq!(r.summary.rl_steps, 40);
+        distances.push(r.summary.distance_m);
+    }
+    assert_eq!(distances[0], distances[1], "deterministic evaluation");
+    Ok(())
+}
