@@ -1,0 +1,13 @@
+//! PyBullet 3.2.7 backend of the rat-robot workspace.
+#![warn(missing_docs)]
+
+mod backend;
+mod client;
+pub mod friction;
+pub mod python;
+pub mod servo;
+pub mod stdio;
+pub mod urdf;
+
+pub use backend::{PyBulletBackend, PyBulletOptions, PyBulletSnapshot};
+pub use servo::ServoMode;
