@@ -5,3 +5,6 @@
 
 pub use rat_core as core;
 pub use rat_core::nalgebra;
+/// The PyBullet backend (feature `pybullet`).
+#[cfg(feature = "pybullet")]
+pub use rat_pybullet as pybullet;

@@ -135,6 +135,10 @@ fn run(cli: Cli) -> Result<(), BenchError> {
 }
 
 fn main() -> ExitCode {
+    // `rat-bench __rat-pybullet-worker` is a PyBullet worker process (see rat_pybullet::worker);
+    // otherwise this marks rat-bench as the worker host for PyBulletWorker.
+    #[cfg(feature = "pybullet")]
+    rat_pybullet::worker::serve_if_requested();
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,

@@ -8,6 +8,8 @@ pub mod python;
 pub mod servo;
 pub mod stdio;
 pub mod urdf;
+pub mod worker;
 
 pub use backend::{PyBulletBackend, PyBulletOptions, PyBulletSnapshot};
 pub use servo::ServoMode;
+pub use worker::{PyBulletWorker, PyBulletWorkerSnapshot};

@@ -41,7 +41,8 @@ pub fn foot_link_name(leg: Leg) -> String {
 /// A number with 12 significant digits, printed without exponent (shortest round-trip form of the
 /// rounded value): stable across platforms and far below any physical tolerance.
 fn num(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() {
+    // Below 1e-15 (femtometres, 1e-15 kg m^2) a value is rounding noise of a zero.
+    if x.abs() < 1e-15 || !x.is_finite() {
         return "0".into();
     }
     let rounded: f64 = format!("{x:.11e}").parse().unwrap_or(x);
@@ -71,7 +72,9 @@ pub fn principal_frame(inertia: &Matrix3<f64>) -> (Vector3<f64>, UnitQuaternion<
         if tiny(i[(0, 2)]) {
             Rotation3::identity()
         } else {
-            let phi = -0.5 * (2.0 * i[(0, 2)]).atan2(i[(0, 0)] - i[(2, 2)]);
+            // The root of tan(2 phi) = 2 Ixz / (Izz - Ixx) in (-pi/4, pi/4]: the smallest rotation.
+            let d = i[(2, 2)] - i[(0, 0)];
+            let phi = if d.abs() <= 1e-15 * scale { std::f64::consts::FRAC_PI_4.copysign(i[(0, 2)]) } else { 0.5 * (2.0 * i[(0, 2)] / d).atan() };
             Rotation3::from_axis_angle(&Vector3::y_axis(), phi)
         }
     } else {
@@ -222,11 +225,13 @@ mod tests {
     }
 
     #[test]
-    fn principal_frame_of_a_tilted_body_is_a_small_rotation_about_y() {
+    fn principal_frames_are_small_rotations_about_y() {
         let model = RobotModel::compile(&RobotSpec::shipped()).unwrap();
-        let (_, q) = principal_frame(&model.bodies[2].inertia);
-        let (r, p, y) = q.euler_angles();
-        assert!(r.abs() < 1e-12 && y.abs() < 1e-12 && p.abs() <= std::f64::consts::FRAC_PI_4 + 1e-12, "{r} {p} {y}");
+        for b in &model.bodies {
+            let (_, q) = principal_frame(&b.inertia);
+            let (r, p, y) = q.euler_angles();
+            assert!(r.abs() < 1e-12 && y.abs() < 1e-12 && p.abs() <= std::f64::consts::FRAC_PI_4 + 1e-12, "{}: {r} {p} {y}", b.name);
+        }
     }
 
     #[test]

@@ -1,0 +1,41 @@
+//! Bit-identical rollouts: the same seed twice, in fresh backends and in one backend reset twice.
+use rat_core::env::Env;
+use rat_core::rollout::{rollout, RolloutSummary};
+use rat_core::spec::{EnvSpec, Scene};
+use rat_policies::OpenLoopTrot;
+use rat_pybullet::PyBulletBackend;
+
+fn spec(rl_steps: u32) -> EnvSpec {
+    let mut s = EnvSpec::shipped();
+    s.episode.max_rl_steps = rl_steps;
+    s
+}
+
+fn bits(s: &RolloutSummary) -> Vec<u64> {
+    s.trajectory.iter().flat_map(|p| p.iter().map(|v| v.to_bits())).chain([s.distance_m.to_bits(), s.episode_return.to_bits(), s.mechanical_energy_j.to_bits()]).collect()
+}
+
+#[test]
+fn same_seed_gives_bit_identical_rollouts() {
+    let scene = Scene::shipped("logs").unwrap();
+    let run = || {
+        let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene, &spec(30)).unwrap();
+        rollout(&mut env, &mut OpenLoopTrot::default(), 7, None).unwrap()
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a.rl_steps, 30);
+    assert!(a.distance_m.abs() > 1e-3, "the robot moved: {}", a.distance_m);
+    assert_eq!(bits(&a), bits(&b), "{a:?}\n{b:?}");
+}
+
+#[test]
+fn reset_returns_to_the_fresh_state_exactly() {
+    let scene = Scene::shipped("planks").unwrap();
+    let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene, &spec(20)).unwrap();
+    let first = rollout(&mut env, &mut OpenLoopTrot::default(), 3, None).unwrap();
+    // A different episode in between leaves contacts and warm-start data behind...
+    rollout(&mut env, &mut OpenLoopTrot::new(0.5), 4, None).unwrap();
+    // ...which the next reset must not see.
+    let again = rollout(&mut env, &mut OpenLoopTrot::default(), 3, None).unwrap();
+    assert_eq!(bits(&first), bits(&again));
+}
