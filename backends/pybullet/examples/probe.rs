@@ -24,7 +24,8 @@ fn main() {
     let b = env.backend_mut();
     b.reset(&init).unwrap();
     b.set_joint_targets(&init.joint_targets);
-    for k in 0..1000 {
+    let nstand = if std::env::var("SKIP_STAND").is_ok() { 0 } else { 1000 };
+    for k in 0..nstand {
         b.step().unwrap();
         let f = b.sensors().unwrap();
         if k % 100 == 99 { println!("{k} z={:.5} v={:.5} c={:?} q0={:.4} t0={:.4} tau={:.4?}", f.imu_position_world.z, f.imu_velocity_world().norm(), f.foot_contacts, f.joint_positions[0], init.joint_targets[0], f.joint_torques); }

@@ -93,6 +93,7 @@ pub struct PyBulletBackend {
     uid: u64,
     client: Client,
     robot: i32,
+    num_links: i32,
     joints: Py<PyTuple>,
     foot_links: [i32; 4],
     options: PyBulletOptions,
@@ -305,6 +306,7 @@ impl PyBulletBackend {
             uid: NEXT_UID.fetch_add(1, Ordering::Relaxed),
             client,
             robot,
+            num_links: n,
             joints: joints.unbind(),
             foot_links,
             options,
@@ -563,6 +565,13 @@ impl PhysicsBackend for PyBulletBackend {
                 .call1((self.robot, com_pos.as_slice().to_vec(), quat_to_pb(&com_orn).to_vec(), c.cid))
                 .map_err(&err)?;
             c.fns.reset_base_velocity.bind(py).call1((self.robot, [0.0; 3], [0.0; 3], c.cid)).map_err(&err)?;
+            // restoreState does not remove contact manifolds created after the saved state: a
+            // robot reset to where it stood would warm-start from the old contact impulses.
+            // Re-adding every robot collider (same filter group and mask as the URDF loader's
+            // defaults for dynamic links) drops its broadphase pairs and their manifolds.
+            for link in -1..self.num_links {
+                c.fns.set_collision_filter.bind(py).call1((self.robot, link, 1, -1, c.cid)).map_err(&err)?;
+            }
             let joints = self.joints.bind(py);
             for (j, q) in initial.joint_angles.iter().enumerate() {
                 let link = joints.get_borrowed_item(j).map_err(&err)?;

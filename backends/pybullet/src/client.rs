@@ -55,6 +55,7 @@ pub(crate) struct Functions {
     pub reset_base_pose: Py<PyAny>,
     pub reset_base_velocity: Py<PyAny>,
     pub reset_joint_state: Py<PyAny>,
+    pub set_collision_filter: Py<PyAny>,
 }
 
 /// A connected DIRECT client.
@@ -96,6 +97,7 @@ impl Client {
                 reset_base_pose: f("resetBasePositionAndOrientation")?,
                 reset_base_velocity: f("resetBaseVelocity")?,
                 reset_joint_state: f("resetJointState")?,
+                set_collision_filter: f("setCollisionFilterGroupMask")?,
             },
             c: Constants {
                 position_control: k("POSITION_CONTROL")?,

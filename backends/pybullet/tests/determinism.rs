@@ -39,3 +39,25 @@ fn reset_returns_to_the_fresh_state_exactly() {
     let again = rollout(&mut env, &mut OpenLoopTrot::default(), 3, None).unwrap();
     assert_eq!(bits(&first), bits(&again));
 }
+
+#[test]
+fn standing_on_the_start_then_resetting_equals_a_fresh_backend() {
+    use rat_core::backend::PhysicsBackend;
+    let scene = Scene::shipped("flat").unwrap();
+    let fresh = {
+        let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene, &spec(15)).unwrap();
+        rollout(&mut env, &mut OpenLoopTrot::default(), 0, None).unwrap()
+    };
+    let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene, &spec(15)).unwrap();
+    // Stand exactly where the episode starts: the contact manifolds stay valid across a reset
+    // unless the backend drops them.
+    let init = env.initial_state(0);
+    let b = env.backend_mut();
+    b.reset(&init).unwrap();
+    b.set_joint_targets(&init.joint_targets);
+    for _ in 0..600 {
+        b.step().unwrap();
+    }
+    let after = rollout(&mut env, &mut OpenLoopTrot::default(), 0, None).unwrap();
+    assert_eq!(bits(&fresh), bits(&after));
+}
