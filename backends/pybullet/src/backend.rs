@@ -56,6 +56,8 @@ struct Dynamic {
     frame: SensorFrame,
     /// `joints` and `frame` describe the current engine state.
     fresh: bool,
+    /// The motors hold `targets` with the implicit PD (sent by `raw_step`).
+    holding: bool,
 }
 
 /// A state of a [`PyBulletBackend`]: a pybullet `saveState` plus the Rust-side state. Cloning is
@@ -94,6 +96,7 @@ pub struct PyBulletBackend {
     client: Client,
     robot: i32,
     num_links: i32,
+    joint_ids: [i32; NUM_JOINTS],
     joints: Py<PyTuple>,
     foot_links: [i32; 4],
     options: PyBulletOptions,
@@ -307,6 +310,7 @@ impl PyBulletBackend {
             client,
             robot,
             num_links: n,
+            joint_ids: std::array::from_fn(|j| joint_ids[j]),
             joints: joints.unbind(),
             foot_links,
             options,
@@ -328,6 +332,7 @@ impl PyBulletBackend {
                 actuator: [0.0; NUM_JOINTS],
                 frame: SensorFrame::default(),
                 fresh: false,
+                holding: false,
             },
         })
     }
@@ -345,6 +350,11 @@ impl PyBulletBackend {
     /// pybullet's body id of the robot.
     pub fn robot_body(&self) -> i32 {
         self.robot
+    }
+
+    /// pybullet's joint indices of the eight servo joints, crate-wide order.
+    pub fn joint_indices(&self) -> [i32; NUM_JOINTS] {
+        self.joint_ids
     }
 
     /// The servo model of each joint (crate-wide order).
@@ -378,13 +388,14 @@ impl PyBulletBackend {
         Ok(())
     }
 
-    /// Sends the servo command for the coming step.
-    fn command(&mut self, py: Python<'_>) -> PyResult<()> {
+    /// Sends the servo command of `mode` for the coming step.
+    fn command(&mut self, py: Python<'_>, mode: ServoMode) -> PyResult<()> {
         let c = &self.client;
         let joints = self.joints.bind(py);
         let st = &mut self.st;
         st.previous_qdot = std::array::from_fn(|j| st.joints[j][1]);
-        match self.options.servo {
+        st.holding = mode == ServoMode::ImplicitPd;
+        match mode {
             ServoMode::Emulated => {
                 let mut v = [0.0; NUM_JOINTS];
                 let mut q = [0.0; NUM_JOINTS];
@@ -578,6 +589,7 @@ impl PhysicsBackend for PyBulletBackend {
                 c.fns.reset_joint_state.bind(py).call1((self.robot, link, *q, 0.0, c.cid)).map_err(&err)?;
             }
             self.st.steps = 0;
+            self.st.holding = false;
             self.st.targets = initial.joint_targets;
             self.st.actuator = [0.0; NUM_JOINTS];
             self.read_state(py, false).map_err(engine_err("reading the state"))?;
@@ -587,6 +599,9 @@ impl PhysicsBackend for PyBulletBackend {
     }
 
     fn set_joint_targets(&mut self, targets: &[f64; NUM_JOINTS]) {
+        if *targets != self.st.targets {
+            self.st.holding = false;
+        }
         self.st.targets = *targets;
     }
 
@@ -594,7 +609,7 @@ impl PhysicsBackend for PyBulletBackend {
         check_finite("joint targets", &self.st.targets)?;
         Python::attach(|py| -> Result<(), BackendError> {
             self.ensure_fresh(py)?;
-            self.command(py).map_err(engine_err("setJointMotorControlArray"))?;
+            self.command(py, self.options.servo).map_err(engine_err("setJointMotorControlArray"))?;
             self.client.fns.step.bind(py).call1((self.client.cid,)).map_err(engine_err("stepSimulation"))?;
             self.st.steps += 1;
             self.read_state(py, true).map_err(engine_err("reading the state"))
@@ -602,9 +617,18 @@ impl PhysicsBackend for PyBulletBackend {
         self.check_divergence()
     }
 
-    /// Bare `stepSimulation` through pyo3: the motors keep their last command, nothing is read.
+    /// Bare `stepSimulation` through pyo3, nothing read back. The servos cannot run their Rust
+    /// law between bare steps, so the first raw step after new targets (or any other call) sends
+    /// one [`ServoMode::ImplicitPd`] command, which Bullet's motors then keep applying.
     fn raw_step(&mut self) -> Result<(), BackendError> {
-        Python::attach(|py| self.client.fns.step.bind(py).call1((self.client.cid,)).map(|_| ())).map_err(engine_err("stepSimulation"))?;
+        check_finite("joint targets", &self.st.targets)?;
+        Python::attach(|py| -> PyResult<()> {
+            if !self.st.holding {
+                self.command(py, ServoMode::ImplicitPd)?;
+            }
+            self.client.fns.step.bind(py).call1((self.client.cid,)).map(|_| ())
+        })
+        .map_err(engine_err("stepSimulation"))?;
         self.st.steps += 1;
         self.st.fresh = false;
         Ok(())
@@ -648,6 +672,7 @@ impl PhysicsBackend for PyBulletBackend {
             Ok(())
         })?;
         self.st = snapshot.dynamic;
+        self.st.holding = false;
         Ok(())
     }
 }
