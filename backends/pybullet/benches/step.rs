@@ -3,6 +3,10 @@
 //! pure Python loops in the same interpreter, which is what the Rust-to-Python layer is measured
 //! against.
 //!
+//! Every batch starts from the same settled standing state (a snapshot), and times are the
+//! thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`, Python's `time.thread_time`): on a shared machine
+//! other processes' load does not enter.
+//!
 //! ```sh
 //! cargo bench -p rat-pybullet --bench step
 //! ```
@@ -12,21 +16,30 @@ use pyo3::types::PyDict;
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
 use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
-use rat_pybullet::PyBulletBackend;
+use rat_pybullet::{PyBulletBackend, PyBulletOptions, PyBulletSnapshot, ServoMode};
 use std::ffi::CString;
 use std::time::Duration;
 
-/// A standing robot on `terrain`, after settling.
-fn standing(terrain: &str) -> Env<PyBulletBackend> {
-    let scene = Scene::shipped(terrain).unwrap();
-    let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
-    env.reset(0).unwrap();
-    env
+fn thread_cpu() -> Duration {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes into the timespec it is given.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
 }
 
-/// Python that times `n` iterations of the backend's per-step pybullet calls (or of the bare
-/// `stepSimulation` with `full = False`), with cached functions and positional arguments: the
-/// `ImplicitPd` servo command, the step, joint states, base pose and velocity, contacts.
+/// A settled standing robot on `terrain` and a snapshot of that state.
+fn standing(terrain: &str, servo: ServoMode) -> (Env<PyBulletBackend>, PyBulletSnapshot) {
+    let scene = Scene::shipped(terrain).unwrap();
+    let options = PyBulletOptions { servo, ..Default::default() };
+    let mut env = Env::new(PyBulletBackend::with_options(&scene, options).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
+    env.reset(0).unwrap();
+    let snap = env.backend_mut().snapshot().unwrap();
+    (env, snap)
+}
+
+/// Python that times `n` iterations of the backend's per-step pybullet calls in `ImplicitPd` mode
+/// (servo command, step, joint states, base pose and velocity, contacts), or of the bare
+/// `stepSimulation` with `full = False`, with cached functions and positional arguments.
 const PY_LOOP: &str = r#"
 import time
 def pure_python_loop(p, robot, joints, cid, n, full, targets, pg, vg):
@@ -39,7 +52,7 @@ def pure_python_loop(p, robot, joints, cid, n, full, targets, pg, vg):
     mode = p.POSITION_CONTROL
     forces = (0.4,) * 8
     zeros = (0.0,) * 8
-    t = time.perf_counter()
+    t = time.thread_time()
     if full:
         for _ in range(n):
             smc(robot, joints, mode, targets, zeros, forces, pg, vg, cid)
@@ -51,7 +64,7 @@ def pure_python_loop(p, robot, joints, cid, n, full, targets, pg, vg):
     else:
         for _ in range(n):
             step(cid)
-    return time.perf_counter() - t
+    return time.thread_time() - t
 "#;
 
 fn python_loop(env: &Env<PyBulletBackend>, n: u64, full: bool) -> Duration {
@@ -71,41 +84,41 @@ fn python_loop(env: &Env<PyBulletBackend>, n: u64, full: bool) -> Duration {
     .unwrap()
 }
 
+/// Times `n` calls of `f` on the backend restored to `snap`, in thread CPU time.
+fn timed(env: &mut Env<PyBulletBackend>, snap: &PyBulletSnapshot, n: u64, mut f: impl FnMut(&mut PyBulletBackend)) -> Duration {
+    let targets = env.initial_state(0).joint_targets;
+    let b = env.backend_mut();
+    b.restore(snap).unwrap();
+    b.set_joint_targets(&targets);
+    let t0 = thread_cpu();
+    for _ in 0..n {
+        f(b);
+    }
+    thread_cpu() - t0
+}
+
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("physics_step");
-    g.sample_size(20).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+    g.sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
     for name in TerrainSpec::NAMES {
-        let mut env = standing(name);
-        let targets = env.initial_state(0).joint_targets;
-        g.bench_function(format!("backend_step/{name}"), |b| {
-            b.iter(|| {
-                let be = env.backend_mut();
-                be.set_joint_targets(&targets);
-                be.step().unwrap();
-            })
-        });
+        let (mut env, snap) = standing(name, ServoMode::Emulated);
+        g.bench_function(format!("backend_step/{name}"), |b| b.iter_custom(|n| timed(&mut env, &snap, n, |be| be.step().unwrap())));
     }
-    let mut env = standing("flat");
-    g.bench_function("raw_step_rust/flat", |b| b.iter(|| env.backend_mut().raw_step().unwrap()));
-    let env = standing("flat");
-    // The pure-Python full loop sends the ImplicitPd command; compare it with this one.
-    let mut implicit = {
-        let scene = Scene::shipped("flat").unwrap();
-        let options = rat_pybullet::PyBulletOptions { servo: rat_pybullet::ServoMode::ImplicitPd, ..Default::default() };
-        let mut e = Env::new(PyBulletBackend::with_options(&scene, options).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
-        e.reset(0).unwrap();
-        e
-    };
-    let targets = implicit.initial_state(0).joint_targets;
-    g.bench_function("backend_step_implicit_pd/flat", |b| {
-        b.iter(|| {
-            let be = implicit.backend_mut();
-            be.set_joint_targets(&targets);
-            be.step().unwrap();
+    let (mut env, snap) = standing("flat", ServoMode::ImplicitPd);
+    g.bench_function("backend_step_implicit_pd/flat", |b| b.iter_custom(|n| timed(&mut env, &snap, n, |be| be.step().unwrap())));
+    g.bench_function("full_step_pure_python/flat", |b| {
+        b.iter_custom(|n| {
+            env.backend_mut().restore(&snap).unwrap();
+            python_loop(&env, n, true)
         })
     });
-    g.bench_function("raw_step_pure_python/flat", |b| b.iter_custom(|n| python_loop(&env, n, false)));
-    g.bench_function("full_step_pure_python/flat", |b| b.iter_custom(|n| python_loop(&env, n, true)));
+    g.bench_function("raw_step_rust/flat", |b| b.iter_custom(|n| timed(&mut env, &snap, n, |be| be.raw_step().unwrap())));
+    g.bench_function("raw_step_pure_python/flat", |b| {
+        b.iter_custom(|n| {
+            env.backend_mut().restore(&snap).unwrap();
+            python_loop(&env, n, false)
+        })
+    });
     g.finish();
 }
 

@@ -37,7 +37,7 @@ fn standing(terrain: &str, iterations: u32) -> Env<PyBulletBackend> {
     let scene = Scene::shipped(terrain).unwrap();
     // ImplicitPd: Rust sends exactly the call the Python loop sends (Emulated adds ~0.1 µs of
     // arithmetic and two 8-tuples per step).
-    let options = rat_pybullet::PyBulletOptions { solver_iterations: iterations, servo: rat_pybullet::ServoMode::ImplicitPd };
+    let options = rat_pybullet::PyBulletOptions { solver_iterations: iterations, servo: rat_pybullet::ServoMode::ImplicitPd, ..Default::default() };
     let mut env = Env::new(PyBulletBackend::with_options(&scene, options).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
     env.reset(0).unwrap();
     env

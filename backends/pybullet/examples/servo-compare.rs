@@ -3,8 +3,12 @@
 //! backend's generated MJCF) and in each [`ServoMode`] of this backend.
 //!
 //! ```sh
-//! cargo run --release -p rat-pybullet --example servo-compare -- [path/to/flat.xml]
+//! cargo run --release -p rat-pybullet --example servo-compare -- [MJCF [robot.toml|shipped [terrain]]]
 //! ```
+//!
+//! The MJCF defaults to `models/generated/mujoco/<terrain>.xml`; it must be the MuJoCo backend's
+//! model of the same robot spec (default: the shipped one). `SCENARIOS=step,flat-trot` selects
+//! scenarios. The ground scenario is called `flat-trot` whatever the terrain.
 //!
 //! Scenarios (joints start at the stand pose, trunk at the env's initial state):
 //! - `step`: free fall from 1 m (no joint load), LF knee +0.3 rad and RH hip -0.3 rad target steps,
@@ -21,7 +25,9 @@ use rat_core::backend::{InitialState, PhysicsBackend};
 use rat_core::env::Env;
 use rat_core::leg::{joint_index, JointKind, Leg, NUM_JOINTS};
 use rat_core::mapping::ActionMapper;
-use rat_core::spec::{EnvSpec, Scene};
+use rat_core::model::RobotModel;
+use rat_core::nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use rat_pybullet::{python, PyBulletBackend, PyBulletOptions, ServoMode};
 
 /// A trajectory: joint angles, targets and trunk x per physics step.
@@ -30,6 +36,53 @@ struct Run {
     q: Vec<[f64; NUM_JOINTS]>,
     targets: Vec<[f64; NUM_JOINTS]>,
     x: Vec<f64>,
+    /// Trunk frame position (m) and orientation per step.
+    pose: Vec<(Vector3<f64>, UnitQuaternion<f64>)>,
+}
+
+/// Gait figures of a ground run from step `from` on: per-leg duty factor (foot point within
+/// 0.5 mm of its resting height above the terrain), mean horizontal foot speed while touching
+/// (m/s), mean and standard deviation of the trunk pitch (rad) and mean IMU height (m).
+fn gait_figures(run: &Run, model: &RobotModel, terrain: &TerrainSpec, from: usize) -> String {
+    let radius = match model.bodies[model.feet[0].body].geoms[model.feet[0].geom].shape {
+        rat_core::model::GeomShape::Capsule { radius, .. } => radius,
+        _ => 0.0,
+    };
+    let mut touch = [0usize; 4];
+    let mut slip = [0.0f64; 4];
+    let mut prev: Option<[Vector3<f64>; 4]> = None;
+    let (mut pitch, mut pitch2, mut height, mut n) = (0.0, 0.0, 0.0, 0.0);
+    for k in from..run.q.len() {
+        let (p, r) = run.pose[k];
+        let feet = model.feet_in_trunk(&run.q[k]).map(|f| p + r * f);
+        for leg in 0..4 {
+            let f = feet[leg];
+            let ground = terrain.height_at(f.x, f.y);
+            if f.z - ground <= radius + 5e-4 {
+                touch[leg] += 1;
+                if let Some(pr) = prev {
+                    slip[leg] += ((f.x - pr[leg].x).powi(2) + (f.y - pr[leg].y).powi(2)).sqrt() / 0.002;
+                }
+            }
+        }
+        prev = Some(feet);
+        let (_, pt, _) = r.euler_angles();
+        pitch += pt;
+        pitch2 += pt * pt;
+        height += p.z;
+        n += 1.0;
+    }
+    let duty: Vec<String> = touch.iter().map(|t| format!("{:.0}", 100.0 * *t as f64 / n)).collect();
+    let slips: Vec<String> = (0..4).map(|l| format!("{:.3}", slip[l] / touch[l].max(1) as f64)).collect();
+    let mp = pitch / n;
+    format!(
+        "duty % {} | slip m/s {} | pitch {:.3} +- {:.3} rad | IMU z {:.4} m",
+        duty.join("/"),
+        slips.join("/"),
+        mp,
+        (pitch2 / n - mp * mp).max(0.0).sqrt(),
+        height / n
+    )
 }
 
 fn targets_for(scenario: &str, k: usize, stand: &[f64; NUM_JOINTS], mapper: &ActionMapper, settle: usize) -> [f64; NUM_JOINTS] {
@@ -83,6 +136,7 @@ fn run_pybullet(scene: &Scene, mode: ServoMode, scenario: &str) -> Result<Run, B
         run.q.push(f.joint_positions);
         run.targets.push(t);
         run.x.push(f.imu_position_world.x);
+        run.pose.push((f.imu_position_world, f.orientation));
     }
     Ok(run)
 }
@@ -121,6 +175,7 @@ fn run_mujoco(py: Python<'_>, mjcf: &str, scene: &Scene, scenario: &str) -> PyRe
         run.q.push(std::array::from_fn(|j| q[7 + j]));
         run.targets.push(t);
         run.x.push(q[0]);
+        run.pose.push((Vector3::new(q[0], q[1], q[2]), UnitQuaternion::new_normalize(Quaternion::new(q[3], q[4], q[5], q[6]))));
     }
     Ok(run)
 }
@@ -150,13 +205,23 @@ fn rise_overshoot(run: &Run, j: usize, step: f64, dt: f64) -> (f64, f64) {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mjcf = std::env::args().nth(1).unwrap_or_else(|| format!("{}/../../models/generated/mujoco/flat.xml", env!("CARGO_MANIFEST_DIR")));
+    let args: Vec<String> = std::env::args().collect();
+    let terrain = args.get(3).map(String::as_str).unwrap_or("flat");
+    let mjcf = args.get(1).cloned().unwrap_or_else(|| format!("{}/../../models/generated/mujoco/{terrain}.xml", env!("CARGO_MANIFEST_DIR")));
     python::ensure()?;
-    let scene = Scene::shipped("flat")?;
+    let mut scene = Scene::shipped(terrain)?;
+    if let Some(path) = args.get(2).filter(|p| !p.is_empty() && *p != "shipped") {
+        scene.robot = RobotSpec::load(path)?;
+    }
+    let model = RobotModel::compile(&scene.robot)?;
+    let only: Vec<String> = std::env::var("SCENARIOS").map(|s| s.split(',').map(str::to_string).collect()).unwrap_or_default();
     let lf_knee = joint_index(Leg::LF, JointKind::Knee);
     println!("| scenario | engine / servo mode | RMS q vs MuJoCo (rad) | RMS q - target (rad) | extra |");
     println!("|---|---|---:|---:|---|");
     for scenario in ["step", "air-trot", "flat-trot"] {
+        if !only.is_empty() && !only.iter().any(|o| o == scenario) {
+            continue;
+        }
         let reference = Python::attach(|py| run_mujoco(py, &mjcf, &scene, scenario))?;
         let from = if scenario == "flat-trot" { 500 } else { 0 };
         let extra = |run: &Run| -> String {
@@ -165,7 +230,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     let (rise, over) = rise_overshoot(run, lf_knee, 0.3, 0.002);
                     format!("LF knee rise {:.1} ms, overshoot {:.0} %", rise * 1e3, over * 100.0)
                 }
-                "flat-trot" => format!("distance {:.3} m", run.x.last().copied().unwrap_or(0.0) - run.x[499]),
+                "flat-trot" => format!(
+                    "distance {:.3} m | {}",
+                    run.x.last().copied().unwrap_or(0.0) - run.x[499],
+                    gait_figures(run, &model, &scene.terrain, 500)
+                ),
                 _ => String::new(),
             }
         };

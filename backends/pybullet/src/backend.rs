@@ -17,18 +17,66 @@ use rat_core::spec::{Friction, Scene, TerrainShape};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
+/// A compliant (spring-damper) contact for the robot's links, Bullet's `contactStiffness` and
+/// `contactDamping`, instead of its default rigid contact. Not part of the robot spec: the spec
+/// has no contact compliance, so the default is Bullet's own (rigid) contact; this exists to
+/// measure how much of the difference to MuJoCo's soft contacts comes from compliance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactCompliance {
+    /// Contact stiffness (N/m).
+    pub stiffness_n_per_m: f64,
+    /// Contact damping (N s/m).
+    pub damping_ns_per_m: f64,
+}
+
+/// Bullet's constraint solver (`setPhysicsEngineParameter(constraintSolverType=...)`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ConstraintSolver {
+    /// Sequential impulse (projected Gauss-Seidel), Bullet's default.
+    #[default]
+    SequentialImpulse,
+    /// Dantzig's pivoting LCP solver (exact for the constraint set, slower).
+    Dantzig,
+}
+
+impl ConstraintSolver {
+    /// `"si"` or `"dantzig"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ConstraintSolver::SequentialImpulse => "si",
+            ConstraintSolver::Dantzig => "dantzig",
+        }
+    }
+}
+
+impl std::str::FromStr for ConstraintSolver {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "si" => Ok(ConstraintSolver::SequentialImpulse),
+            "dantzig" => Ok(ConstraintSolver::Dantzig),
+            _ => Err(format!("unknown constraint solver `{s}`; use si or dantzig")),
+        }
+    }
+}
+
 /// Options of a [`PyBulletBackend`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PyBulletOptions {
     /// How the spec's servos run in Bullet (default [`ServoMode::Emulated`]).
     pub servo: ServoMode,
+    /// Compliant robot contacts (default `None`: Bullet's rigid contacts).
+    pub contact_compliance: Option<ContactCompliance>,
+    /// Bullet's constraint solver (default [`ConstraintSolver::Dantzig`]: sequential impulse does
+    /// not converge on gram-scale links against the 0.3 kg trunk; see the crate docs).
+    pub constraint_solver: ConstraintSolver,
     /// Bullet's constraint-solver iterations per step (default 200; pybullet's own default, 50, leaves the gram-scale legs' motors unconverged in stance: see the crate docs).
     pub solver_iterations: u32,
 }
 
 impl Default for PyBulletOptions {
     fn default() -> Self {
-        PyBulletOptions { servo: ServoMode::default(), solver_iterations: 200 }
+        PyBulletOptions { servo: ServoMode::default(), contact_compliance: None, constraint_solver: ConstraintSolver::Dantzig, solver_iterations: 200 }
     }
 }
 
@@ -158,6 +206,11 @@ impl PyBulletBackend {
         if options.solver_iterations == 0 {
             return Err(build_err("solver_iterations must be at least 1"));
         }
+        if let Some(c) = options.contact_compliance {
+            if !(c.stiffness_n_per_m.is_finite() && c.stiffness_n_per_m > 0.0 && c.damping_ns_per_m.is_finite() && c.damping_ns_per_m >= 0.0) {
+                return Err(build_err(format!("contact compliance {c:?}: stiffness must be positive, damping non-negative, both finite")));
+            }
+        }
         let model = RobotModel::compile(&scene.robot).map_err(|e| build_err(e.to_string()))?;
         scene.terrain.validate().map_err(|e| build_err(e.to_string()))?;
         Python::attach(|py| Self::build(py, scene, &model, options))
@@ -177,6 +230,10 @@ impl PyBulletBackend {
                 "deterministicOverlappingPairs" => 1,
             )?,
         )?;
+        if options.constraint_solver == ConstraintSolver::Dantzig {
+            let dantzig: i32 = client.module.bind(py).getattr("CONSTRAINT_SOLVER_LCP_DANTZIG").and_then(|v| v.extract()).map_err(engine_err("constants"))?;
+            client.call_kw(py, "setPhysicsEngineParameter", (), &kwargs!(py; "constraintSolverType" => dantzig)?)?;
+        }
         client.call_kw(py, "setGravity", (0.0, 0.0, -model.gravity_mps2), &kwargs!(py;)?)?;
 
         // Friction classes: robot links (body, foot), terrain bodies (ground, obstacles).
@@ -268,6 +325,16 @@ impl PyBulletBackend {
         }
         for &j in &joint_ids {
             client.call_kw(py, "changeDynamics", (robot, j), &kwargs!(py; "jointDamping" => 0.0, "maxJointVelocity" => 1000.0)?)?;
+        }
+        if let Some(cc) = options.contact_compliance {
+            for link in -1..n {
+                client.call_kw(
+                    py,
+                    "changeDynamics",
+                    (robot, link),
+                    &kwargs!(py; "contactStiffness" => cc.stiffness_n_per_m, "contactDamping" => cc.damping_ns_per_m)?,
+                )?;
+            }
         }
         let servos: [JointServo; NUM_JOINTS] = std::array::from_fn(|j| JointServo::of(model, j));
         let joints = PyTuple::new(py, &joint_ids).map_err(engine_err("joint tuple"))?;

@@ -10,6 +10,6 @@ pub mod stdio;
 pub mod urdf;
 pub mod worker;
 
-pub use backend::{PyBulletBackend, PyBulletOptions, PyBulletSnapshot};
+pub use backend::{ConstraintSolver, ContactCompliance, PyBulletBackend, PyBulletOptions, PyBulletSnapshot};
 pub use servo::ServoMode;
 pub use worker::{PyBulletWorker, PyBulletWorkerSnapshot};

@@ -25,7 +25,7 @@
 //!
 //! | op | request body | reply body |
 //! |---|---|---|
-//! | `INIT` | servo mode `u8`, solver iterations `u32`, robot TOML, terrain TOML (`u32`-prefixed) | timestep `f64` |
+//! | `INIT` | servo mode `u8`, solver iterations `u32`, constraint solver `u8`, compliance flag `u8` (+ 2 `f64`), robot TOML, terrain TOML (`u32`-prefixed) | timestep `f64` |
 //! | `RESET` | initial state (23 `f64`) | sensor frame |
 //! | `STEP` | 8 targets `f64` | sensor frame |
 //! | `RAW_STEP` | - | - |
@@ -40,7 +40,7 @@
 //! k`, IMU position, 8 joint angles, velocities, torques) and two bytes (contacts known, contact
 //! bits): 306 bytes, so a step is one round trip of 80 bytes out and 311 back.
 
-use crate::backend::{PyBulletBackend, PyBulletOptions, PyBulletSnapshot};
+use crate::backend::{ConstraintSolver, ContactCompliance, PyBulletBackend, PyBulletOptions, PyBulletSnapshot};
 use crate::python::BACKEND;
 use crate::servo::ServoMode;
 use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
@@ -363,11 +363,19 @@ pub fn serve() -> i32 {
             if op == OP_INIT {
                 let mode = servo_from(input.u8().map_err(protocol_error)?).map_err(protocol_error)?;
                 let iterations = input.u32().map_err(protocol_error)?;
+                let constraint_solver = match input.u8().map_err(protocol_error)? {
+                    0 => ConstraintSolver::SequentialImpulse,
+                    _ => ConstraintSolver::Dantzig,
+                };
+                let compliance = match input.u8().map_err(protocol_error)? {
+                    0 => None,
+                    _ => Some(ContactCompliance { stiffness_n_per_m: input.f64().map_err(protocol_error)?, damping_ns_per_m: input.f64().map_err(protocol_error)? }),
+                };
                 let robot = input.str().map_err(protocol_error)?;
                 let terrain = input.str().map_err(protocol_error)?;
                 let bad = |e: rat_core::error::SpecError| BackendError::Build { backend: BACKEND.into(), message: e.to_string() };
                 let scene = Scene { robot: RobotSpec::from_toml_str(&robot, "<worker>").map_err(bad)?, terrain: TerrainSpec::from_toml_str(&terrain, "<worker>").map_err(bad)? };
-                let b = PyBulletBackend::with_options(&scene, PyBulletOptions { servo: mode, solver_iterations: iterations })?;
+                let b = PyBulletBackend::with_options(&scene, PyBulletOptions { servo: mode, contact_compliance: compliance, constraint_solver, solver_iterations: iterations })?;
                 reply.f64(b.timestep());
                 backend = Some(b);
                 return Ok(());
@@ -528,6 +536,15 @@ impl PyBulletWorker {
         w.begin();
         w.request.u8(servo_code(options.servo));
         w.request.u32(options.solver_iterations);
+        w.request.u8(u8::from(options.constraint_solver == ConstraintSolver::Dantzig));
+        match options.contact_compliance {
+            None => w.request.u8(0),
+            Some(c) => {
+                w.request.u8(1);
+                w.request.f64(c.stiffness_n_per_m);
+                w.request.f64(c.damping_ns_per_m);
+            }
+        }
         w.request.str(&scene.robot.to_toml());
         w.request.str(&scene.terrain.to_toml());
         w.call(OP_INIT)?;
