@@ -76,9 +76,11 @@ fn filter(c: &mut Criterion) {
 }
 
 fn env_step(c: &mut Criterion) {
-    let mut frame = SensorFrame::default();
-    frame.imu_position_world = Vector3::new(0.0, 0.0, 0.064);
-    frame.imu_velocity_body = Vector3::new(0.15, 0.0, 0.0);
+    let frame = SensorFrame {
+        imu_position_world: Vector3::new(0.0, 0.0, 0.064),
+        imu_velocity_body: Vector3::new(0.15, 0.0, 0.0),
+        ..SensorFrame::default()
+    };
     let mut spec = EnvSpec::shipped();
     spec.episode.max_rl_steps = u32::MAX;
     let mut env = Env::new(Null { t: 0.0, frame }, &Scene::shipped("flat").unwrap(), &spec).unwrap();

@@ -11,13 +11,25 @@ fn rat_bench() -> Command {
 #[test]
 fn rollout_json_stdout_is_pure_json() {
     let out = rat_bench()
-        .args(["rollout", "--backend", "pybullet", "--terrain", "planks", "--policy", "trot", "--rl-steps", "3", "--json"])
+        .args([
+            "rollout",
+            "--backend",
+            "pybullet",
+            "--terrain",
+            "planks",
+            "--policy",
+            "trot",
+            "--rl-steps",
+            "3",
+            "--json",
+        ])
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     let stdout = String::from_utf8(out.stdout).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("stdout is not JSON ({e}):\n{stdout}"));
+    let v: serde_json::Value = serde_json::from_str(&stdout)
+        .unwrap_or_else(|e| panic!("stdout is not JSON ({e}):\n{stdout}"));
     assert_eq!(v["backend"], "pybullet");
     assert_eq!(v["terrain"], "planks");
     assert_eq!(v["rl_steps"], 3);
@@ -29,10 +41,30 @@ fn rollout_json_stdout_is_pure_json() {
 
 #[test]
 fn bench_step_json_has_the_rates() {
-    let out = rat_bench().args(["bench-step", "--backend", "pybullet", "--terrain", "flat", "--steps", "940", "--json"]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = rat_bench()
+        .args([
+            "bench-step",
+            "--backend",
+            "pybullet",
+            "--terrain",
+            "flat",
+            "--steps",
+            "940",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for k in ["raw_steps_per_second", "env_steps_per_second", "overhead_ratio"] {
+    for k in [
+        "raw_steps_per_second",
+        "env_steps_per_second",
+        "overhead_ratio",
+    ] {
         assert!(v[k].as_f64().unwrap() > 0.0, "{k}: {v}");
     }
 }
@@ -40,7 +72,16 @@ fn bench_step_json_has_the_rates() {
 #[test]
 fn missing_venv_is_a_clean_error_naming_the_setup_script() {
     let out = rat_bench()
-        .args(["rollout", "--backend", "pybullet", "--terrain", "flat", "--rl-steps", "1", "--json"])
+        .args([
+            "rollout",
+            "--backend",
+            "pybullet",
+            "--terrain",
+            "flat",
+            "--rl-steps",
+            "1",
+            "--json",
+        ])
         .env("RAT_VENV", "/nonexistent/venv")
         .output()
         .unwrap();

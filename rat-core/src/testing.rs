@@ -11,7 +11,7 @@
 use crate::backend::{InitialState, PhysicsBackend, SensorFrame};
 use crate::env::Env;
 use crate::error::BackendError;
-use crate::leg::{joint_index, JointKind, Leg, NUM_JOINTS};
+use crate::leg::{joint_index, JointKind, Leg};
 use crate::spec::{EnvSpec, Scene};
 use nalgebra::Vector3;
 use std::fmt;
@@ -142,10 +142,10 @@ pub fn standing<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendEr
     if f.imu_velocity_world().norm() > 5e-3 {
         return Err(fail(C, format!("standing robot moves at {:.5} m/s", f.imu_velocity_world().norm())));
     }
-    if let Some(c) = f.foot_contacts {
-        if c != [true; 4] {
-            return Err(fail(C, format!("standing robot reports foot contacts {c:?}")));
-        }
+    if let Some(c) = f.foot_contacts
+        && c != [true; 4]
+    {
+        return Err(fail(C, format!("standing robot reports foot contacts {c:?}")));
     }
     Ok(())
 }
@@ -161,7 +161,7 @@ pub fn snapshot_round_trip<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B
     let mapper = env.mapper().clone();
     let b = env.backend_mut();
     let snap = b.snapshot().map_err(backend_err(C))?;
-    let mut run = |b: &mut B| -> Result<Vec<SensorFrame>, ConformanceFailure> {
+    let run = |b: &mut B| -> Result<Vec<SensorFrame>, ConformanceFailure> {
         let mut out = vec![];
         for k in 300..600 {
             let m = mapper.map(k, [0.8, 1.0, 0.9, 1.0]).map_err(|e| fail(C, e.to_string()))?;
@@ -252,12 +252,12 @@ pub fn servo_step<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, Backend
         b.step().map_err(backend_err(C))?;
         f = b.sensors().map_err(backend_err(C))?;
     }
-    for j in 0..NUM_JOINTS {
-        let err = f.joint_positions[j] - targets[j];
+    for (j, (q, target)) in f.joint_positions.iter().zip(&targets).enumerate() {
+        let err = q - target;
         if err.abs() > 0.02 {
             return Err(fail(
                 C,
-                format!("{} at {:.4} rad after 0.15 s, target {:.4} rad (error {err:.4} rad)", model.joints[j].name, f.joint_positions[j], targets[j]),
+                format!("{} at {q:.4} rad after 0.15 s, target {target:.4} rad (error {err:.4} rad)", model.joints[j].name),
             ));
         }
     }

@@ -10,7 +10,7 @@
 //! ```sh
 //! cargo bench -p rat-pybullet --bench step
 //! ```
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rat_core::backend::PhysicsBackend;
@@ -21,7 +21,10 @@ use std::ffi::CString;
 use std::time::Duration;
 
 fn thread_cpu() -> Duration {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
     // SAFETY: clock_gettime writes into the timespec it is given.
     unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
     Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
@@ -30,8 +33,16 @@ fn thread_cpu() -> Duration {
 /// A settled standing robot on `terrain` and a snapshot of that state.
 fn standing(terrain: &str, servo: ServoMode) -> (Env<PyBulletBackend>, PyBulletSnapshot) {
     let scene = Scene::shipped(terrain).unwrap();
-    let options = PyBulletOptions { servo, ..Default::default() };
-    let mut env = Env::new(PyBulletBackend::with_options(&scene, options).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
+    let options = PyBulletOptions {
+        servo,
+        ..Default::default()
+    };
+    let mut env = Env::new(
+        PyBulletBackend::with_options(&scene, options).unwrap(),
+        &scene,
+        &EnvSpec::shipped(),
+    )
+    .unwrap();
     env.reset(0).unwrap();
     let snap = env.backend_mut().snapshot().unwrap();
     (env, snap)
@@ -72,20 +83,31 @@ fn python_loop(env: &Env<PyBulletBackend>, n: u64, full: bool) -> Duration {
     let robot = b.robot_body();
     b.with_pybullet(|py, p, cid| {
         let g = PyDict::new(py);
-        py.run(&CString::new(PY_LOOP).unwrap(), Some(&g), None).unwrap();
+        py.run(&CString::new(PY_LOOP).unwrap(), Some(&g), None)
+            .unwrap();
         let f = g.get_item("pure_python_loop").unwrap().unwrap();
         let joints = b.joint_indices().to_vec();
         let dt = b.timestep();
-        let (pg, vg): (Vec<f64>, Vec<f64>) = b.servos().iter().map(|s| s.implicit_gains(dt)).unzip();
+        let (pg, vg): (Vec<f64>, Vec<f64>) =
+            b.servos().iter().map(|s| s.implicit_gains(dt)).unzip();
         let targets = env.initial_state(0).joint_targets.to_vec();
-        let secs: f64 = f.call1((p, robot, joints, cid, n, full, targets, pg, vg)).unwrap().extract().unwrap();
+        let secs: f64 = f
+            .call1((p, robot, joints, cid, n, full, targets, pg, vg))
+            .unwrap()
+            .extract()
+            .unwrap();
         Duration::from_secs_f64(secs)
     })
     .unwrap()
 }
 
 /// Times `n` calls of `f` on the backend restored to `snap`, in thread CPU time.
-fn timed(env: &mut Env<PyBulletBackend>, snap: &PyBulletSnapshot, n: u64, mut f: impl FnMut(&mut PyBulletBackend)) -> Duration {
+fn timed(
+    env: &mut Env<PyBulletBackend>,
+    snap: &PyBulletSnapshot,
+    n: u64,
+    mut f: impl FnMut(&mut PyBulletBackend),
+) -> Duration {
     let targets = env.initial_state(0).joint_targets;
     let b = env.backend_mut();
     b.restore(snap).unwrap();
@@ -99,20 +121,28 @@ fn timed(env: &mut Env<PyBulletBackend>, snap: &PyBulletSnapshot, n: u64, mut f:
 
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("physics_step");
-    g.sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_millis(500));
     for name in TerrainSpec::NAMES {
         let (mut env, snap) = standing(name, ServoMode::Emulated);
-        g.bench_function(format!("backend_step/{name}"), |b| b.iter_custom(|n| timed(&mut env, &snap, n, |be| be.step().unwrap())));
+        g.bench_function(format!("backend_step/{name}"), |b| {
+            b.iter_custom(|n| timed(&mut env, &snap, n, |be| be.step().unwrap()))
+        });
     }
     let (mut env, snap) = standing("flat", ServoMode::ImplicitPd);
-    g.bench_function("backend_step_implicit_pd/flat", |b| b.iter_custom(|n| timed(&mut env, &snap, n, |be| be.step().unwrap())));
+    g.bench_function("backend_step_implicit_pd/flat", |b| {
+        b.iter_custom(|n| timed(&mut env, &snap, n, |be| be.step().unwrap()))
+    });
     g.bench_function("full_step_pure_python/flat", |b| {
         b.iter_custom(|n| {
             env.backend_mut().restore(&snap).unwrap();
             python_loop(&env, n, true)
         })
     });
-    g.bench_function("raw_step_rust/flat", |b| b.iter_custom(|n| timed(&mut env, &snap, n, |be| be.raw_step().unwrap())));
+    g.bench_function("raw_step_rust/flat", |b| {
+        b.iter_custom(|n| timed(&mut env, &snap, n, |be| be.raw_step().unwrap()))
+    });
     g.bench_function("raw_step_pure_python/flat", |b| {
         b.iter_custom(|n| {
             env.backend_mut().restore(&snap).unwrap();

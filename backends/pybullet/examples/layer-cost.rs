@@ -27,7 +27,10 @@ use std::ffi::CString;
 use std::time::Duration;
 
 fn thread_cpu() -> Duration {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
     // SAFETY: clock_gettime writes into the timespec it is given.
     unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
     Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
@@ -37,8 +40,17 @@ fn standing(terrain: &str, iterations: u32) -> Env<PyBulletBackend> {
     let scene = Scene::shipped(terrain).unwrap();
     // ImplicitPd: Rust sends exactly the call the Python loop sends (Emulated adds ~0.1 µs of
     // arithmetic and two 8-tuples per step).
-    let options = rat_pybullet::PyBulletOptions { solver_iterations: iterations, servo: rat_pybullet::ServoMode::ImplicitPd, ..Default::default() };
-    let mut env = Env::new(PyBulletBackend::with_options(&scene, options).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
+    let options = rat_pybullet::PyBulletOptions {
+        solver_iterations: iterations,
+        servo: rat_pybullet::ServoMode::ImplicitPd,
+        ..Default::default()
+    };
+    let mut env = Env::new(
+        PyBulletBackend::with_options(&scene, options).unwrap(),
+        &scene,
+        &EnvSpec::shipped(),
+    )
+    .unwrap();
     env.reset(0).unwrap();
     env
 }
@@ -78,22 +90,37 @@ fn python_loop(env: &Env<PyBulletBackend>, n: u64, full: bool) -> Duration {
     let robot = b.robot_body();
     b.with_pybullet(|py, p, cid| {
         let g = PyDict::new(py);
-        py.run(&CString::new(PY_LOOP).unwrap(), Some(&g), None).unwrap();
+        py.run(&CString::new(PY_LOOP).unwrap(), Some(&g), None)
+            .unwrap();
         let f = g.get_item("pure_python_loop").unwrap().unwrap();
         let joints = b.joint_indices().to_vec();
         let dt = b.timestep();
-        let (pg, vg): (Vec<f64>, Vec<f64>) = b.servos().iter().map(|s| s.implicit_gains(dt)).unzip();
+        let (pg, vg): (Vec<f64>, Vec<f64>) =
+            b.servos().iter().map(|s| s.implicit_gains(dt)).unzip();
         let targets = env.initial_state(0).joint_targets.to_vec();
-        let secs: f64 = f.call1((p, robot, joints, cid, n, full, targets, pg, vg)).unwrap().extract().unwrap();
+        let secs: f64 = f
+            .call1((p, robot, joints, cid, n, full, targets, pg, vg))
+            .unwrap()
+            .extract()
+            .unwrap();
         Duration::from_secs_f64(secs)
     })
     .unwrap()
 }
 
 fn main() {
-    let n: u64 = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(3000);
-    let rounds: usize = std::env::args().nth(2).and_then(|s| s.parse().ok()).unwrap_or(5);
-    let iterations: u32 = std::env::args().nth(3).and_then(|s| s.parse().ok()).unwrap_or(200);
+    let n: u64 = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3000);
+    let rounds: usize = std::env::args()
+        .nth(2)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(5);
+    let iterations: u32 = std::env::args()
+        .nth(3)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200);
     let mut env = standing("flat", iterations);
     let init = env.initial_state(0);
     let snap = env.backend_mut().snapshot().unwrap();
@@ -125,7 +152,10 @@ fn main() {
             };
             *t = d.as_secs_f64() * 1e6 / n as f64;
         }
-        println!("round: bare rust {:.1} µs, bare python {:.1} µs, full rust {:.1} µs, full python {:.1} µs", times[0], times[1], times[2], times[3]);
+        println!(
+            "round: bare rust {:.1} µs, bare python {:.1} µs, full rust {:.1} µs, full python {:.1} µs",
+            times[0], times[1], times[2], times[3]
+        );
         all.push(times);
     }
     let stat = |k: usize, median: bool| {
@@ -137,10 +167,20 @@ fn main() {
     let med: [f64; 4] = std::array::from_fn(|k| stat(k, true));
     println!(
         "median of {rounds} x {n} steps ({iterations} solver iterations): bare {:.2} µs (Rust) vs {:.2} µs (Python): layer {:+.2} %; full step {:.2} µs (Rust) vs {:.2} µs (Python): layer {:+.2} %",
-        med[0], med[1], (med[0] / med[1] - 1.0) * 100.0, med[2], med[3], (med[2] / med[3] - 1.0) * 100.0
+        med[0],
+        med[1],
+        (med[0] / med[1] - 1.0) * 100.0,
+        med[2],
+        med[3],
+        (med[2] / med[3] - 1.0) * 100.0
     );
     println!(
         "best of {rounds} x {n} steps ({iterations} solver iterations): bare {:.1} µs (Rust) vs {:.1} µs (Python): layer {:+.2} %; full step {:.1} µs (Rust) vs {:.1} µs (Python): layer {:+.2} %",
-        best[0], best[1], (best[0] / best[1] - 1.0) * 100.0, best[2], best[3], (best[2] / best[3] - 1.0) * 100.0
+        best[0],
+        best[1],
+        (best[0] / best[1] - 1.0) * 100.0,
+        best[2],
+        best[3],
+        (best[2] / best[3] - 1.0) * 100.0
     );
 }

@@ -23,12 +23,12 @@
 use pyo3::prelude::*;
 use rat_core::backend::{InitialState, PhysicsBackend};
 use rat_core::env::Env;
-use rat_core::leg::{joint_index, JointKind, Leg, NUM_JOINTS};
+use rat_core::leg::{JointKind, Leg, NUM_JOINTS, joint_index};
 use rat_core::mapping::ActionMapper;
 use rat_core::model::RobotModel;
 use rat_core::nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
-use rat_pybullet::{python, PyBulletBackend, PyBulletOptions, ServoMode};
+use rat_pybullet::{PyBulletBackend, PyBulletOptions, ServoMode, python};
 
 /// A trajectory: joint angles, targets and trunk x per physics step.
 #[derive(Default)]
@@ -61,7 +61,8 @@ fn gait_figures(run: &Run, model: &RobotModel, terrain: &TerrainSpec, from: usiz
             if f.z - ground <= radius + 5e-4 {
                 touch[leg] += 1;
                 if let Some(pr) = prev {
-                    slip[leg] += ((f.x - pr[leg].x).powi(2) + (f.y - pr[leg].y).powi(2)).sqrt() / 0.002;
+                    slip[leg] +=
+                        ((f.x - pr[leg].x).powi(2) + (f.y - pr[leg].y).powi(2)).sqrt() / 0.002;
                 }
             }
         }
@@ -72,8 +73,13 @@ fn gait_figures(run: &Run, model: &RobotModel, terrain: &TerrainSpec, from: usiz
         height += p.z;
         n += 1.0;
     }
-    let duty: Vec<String> = touch.iter().map(|t| format!("{:.0}", 100.0 * *t as f64 / n)).collect();
-    let slips: Vec<String> = (0..4).map(|l| format!("{:.3}", slip[l] / touch[l].max(1) as f64)).collect();
+    let duty: Vec<String> = touch
+        .iter()
+        .map(|t| format!("{:.0}", 100.0 * *t as f64 / n))
+        .collect();
+    let slips: Vec<String> = (0..4)
+        .map(|l| format!("{:.3}", slip[l] / touch[l].max(1) as f64))
+        .collect();
     let mp = pitch / n;
     format!(
         "duty % {} | slip m/s {} | pitch {:.3} +- {:.3} rad | IMU z {:.4} m",
@@ -85,7 +91,13 @@ fn gait_figures(run: &Run, model: &RobotModel, terrain: &TerrainSpec, from: usiz
     )
 }
 
-fn targets_for(scenario: &str, k: usize, stand: &[f64; NUM_JOINTS], mapper: &ActionMapper, settle: usize) -> [f64; NUM_JOINTS] {
+fn targets_for(
+    scenario: &str,
+    k: usize,
+    stand: &[f64; NUM_JOINTS],
+    mapper: &ActionMapper,
+    settle: usize,
+) -> [f64; NUM_JOINTS] {
     match scenario {
         "step" => {
             let mut t = *stand;
@@ -93,12 +105,18 @@ fn targets_for(scenario: &str, k: usize, stand: &[f64; NUM_JOINTS], mapper: &Act
             t[joint_index(Leg::RH, JointKind::Hip)] -= 0.3;
             t
         }
-        "air-trot" => mapper.map(k as u64, [1.0; 4]).map(|m| m.targets).unwrap_or(*stand),
+        "air-trot" => mapper
+            .map(k as u64, [1.0; 4])
+            .map(|m| m.targets)
+            .unwrap_or(*stand),
         _ => {
             if k < settle {
                 *stand
             } else {
-                mapper.map((k - settle) as u64, [1.0; 4]).map(|m| m.targets).unwrap_or(*stand)
+                mapper
+                    .map((k - settle) as u64, [1.0; 4])
+                    .map(|m| m.targets)
+                    .unwrap_or(*stand)
             }
         }
     }
@@ -119,8 +137,18 @@ fn scenario_setup(scenario: &str, init: &InitialState) -> (InitialState, usize) 
     }
 }
 
-fn run_pybullet(scene: &Scene, mode: ServoMode, scenario: &str) -> Result<Run, Box<dyn std::error::Error>> {
-    let backend = PyBulletBackend::with_options(scene, PyBulletOptions { servo: mode, ..Default::default() })?;
+fn run_pybullet(
+    scene: &Scene,
+    mode: ServoMode,
+    scenario: &str,
+) -> Result<Run, Box<dyn std::error::Error>> {
+    let backend = PyBulletBackend::with_options(
+        scene,
+        PyBulletOptions {
+            servo: mode,
+            ..Default::default()
+        },
+    )?;
     let mut env = Env::new(backend, scene, &EnvSpec::shipped())?;
     let init = env.initial_state(0);
     let mapper = env.mapper().clone();
@@ -143,13 +171,17 @@ fn run_pybullet(scene: &Scene, mode: ServoMode, scenario: &str) -> Result<Run, B
 
 fn run_mujoco(py: Python<'_>, mjcf: &str, scene: &Scene, scenario: &str) -> PyResult<Run> {
     let mj = py.import("mujoco")?;
-    let model = mj.getattr("MjModel")?.call_method1("from_xml_path", (mjcf,))?;
+    let model = mj
+        .getattr("MjModel")?
+        .call_method1("from_xml_path", (mjcf,))?;
     let data = mj.getattr("MjData")?.call1((&model,))?;
     let step = mj.getattr("mj_step")?;
     let forward = mj.getattr("mj_forward")?;
     // Mapping and initial state from the same env code (built over a throwaway backend).
-    let backend = PyBulletBackend::new(scene).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
-    let env = Env::new(backend, scene, &EnvSpec::shipped()).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let backend = PyBulletBackend::new(scene)
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let env = Env::new(backend, scene, &EnvSpec::shipped())
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
     let init = env.initial_state(0);
     let mapper = env.mapper().clone();
     let (start, n) = scenario_setup(scenario, &init);
@@ -175,7 +207,10 @@ fn run_mujoco(py: Python<'_>, mjcf: &str, scene: &Scene, scenario: &str) -> PyRe
         run.q.push(std::array::from_fn(|j| q[7 + j]));
         run.targets.push(t);
         run.x.push(q[0]);
-        run.pose.push((Vector3::new(q[0], q[1], q[2]), UnitQuaternion::new_normalize(Quaternion::new(q[3], q[4], q[5], q[6]))));
+        run.pose.push((
+            Vector3::new(q[0], q[1], q[2]),
+            UnitQuaternion::new_normalize(Quaternion::new(q[3], q[4], q[5], q[6])),
+        ));
     }
     Ok(run)
 }
@@ -207,16 +242,25 @@ fn rise_overshoot(run: &Run, j: usize, step: f64, dt: f64) -> (f64, f64) {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let terrain = args.get(3).map(String::as_str).unwrap_or("flat");
-    let mjcf = args.get(1).cloned().unwrap_or_else(|| format!("{}/../../models/generated/mujoco/{terrain}.xml", env!("CARGO_MANIFEST_DIR")));
+    let mjcf = args.get(1).cloned().unwrap_or_else(|| {
+        format!(
+            "{}/../../models/generated/mujoco/{terrain}.xml",
+            env!("CARGO_MANIFEST_DIR")
+        )
+    });
     python::ensure()?;
     let mut scene = Scene::shipped(terrain)?;
     if let Some(path) = args.get(2).filter(|p| !p.is_empty() && *p != "shipped") {
         scene.robot = RobotSpec::load(path)?;
     }
     let model = RobotModel::compile(&scene.robot)?;
-    let only: Vec<String> = std::env::var("SCENARIOS").map(|s| s.split(',').map(str::to_string).collect()).unwrap_or_default();
+    let only: Vec<String> = std::env::var("SCENARIOS")
+        .map(|s| s.split(',').map(str::to_string).collect())
+        .unwrap_or_default();
     let lf_knee = joint_index(Leg::LF, JointKind::Knee);
-    println!("| scenario | engine / servo mode | RMS q vs MuJoCo (rad) | RMS q - target (rad) | extra |");
+    println!(
+        "| scenario | engine / servo mode | RMS q vs MuJoCo (rad) | RMS q - target (rad) | extra |"
+    );
     println!("|---|---|---:|---:|---|");
     for scenario in ["step", "air-trot", "flat-trot"] {
         if !only.is_empty() && !only.iter().any(|o| o == scenario) {
@@ -228,7 +272,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             match scenario {
                 "step" => {
                     let (rise, over) = rise_overshoot(run, lf_knee, 0.3, 0.002);
-                    format!("LF knee rise {:.1} ms, overshoot {:.0} %", rise * 1e3, over * 100.0)
+                    format!(
+                        "LF knee rise {:.1} ms, overshoot {:.0} %",
+                        rise * 1e3,
+                        over * 100.0
+                    )
                 }
                 "flat-trot" => format!(
                     "distance {:.3} m | {}",
@@ -238,7 +286,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 _ => String::new(),
             }
         };
-        println!("| {scenario} | MuJoCo 3.17 | 0 | {:.4} | {} |", rms(&reference.q, &reference.targets, from), extra(&reference));
+        println!(
+            "| {scenario} | MuJoCo 3.17 | 0 | {:.4} | {} |",
+            rms(&reference.q, &reference.targets, from),
+            extra(&reference)
+        );
         for mode in ServoMode::ALL {
             let run = run_pybullet(&scene, mode, scenario)?;
             println!(

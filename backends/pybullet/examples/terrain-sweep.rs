@@ -28,11 +28,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         match a.as_str() {
             "--servo" => options.servo = value()?.parse::<ServoMode>()?,
             "--iterations" => options.solver_iterations = value()?.parse()?,
-            "--solver" => options.constraint_solver = value()?.parse::<rat_pybullet::ConstraintSolver>()?,
+            "--solver" => {
+                options.constraint_solver = value()?.parse::<rat_pybullet::ConstraintSolver>()?
+            }
             "--compliance" => {
                 let v = value()?;
-                let (k, c) = v.split_once(',').ok_or("--compliance takes STIFFNESS,DAMPING")?;
-                options.contact_compliance = Some(ContactCompliance { stiffness_n_per_m: k.parse()?, damping_ns_per_m: c.parse()? });
+                let (k, c) = v
+                    .split_once(',')
+                    .ok_or("--compliance takes STIFFNESS,DAMPING")?;
+                options.contact_compliance = Some(ContactCompliance {
+                    stiffness_n_per_m: k.parse()?,
+                    damping_ns_per_m: c.parse()?,
+                });
             }
             "--robot" => {
                 let path = value()?;
@@ -44,10 +51,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!("options: {options:?}, robot: {robot_label}");
-    println!("| terrain | distance (m) | mean speed (m/s) | lateral y (m) | passed | ended | foot duty % | wall (s) |\n|---|---:|---:|---:|---|---|---|---:|");
+    println!(
+        "| terrain | distance (m) | mean speed (m/s) | lateral y (m) | passed | ended | foot duty % | wall (s) |\n|---|---:|---:|---:|---|---|---|---:|"
+    );
     for name in &terrains {
-        let scene = Scene { robot: robot.clone(), terrain: TerrainSpec::named(name)? };
-        let mut env = Env::new(PyBulletBackend::with_options(&scene, options)?, &scene, &EnvSpec::shipped())?;
+        let scene = Scene {
+            robot: robot.clone(),
+            terrain: TerrainSpec::named(name)?,
+        };
+        let mut env = Env::new(
+            PyBulletBackend::with_options(&scene, options)?,
+            &scene,
+            &EnvSpec::shipped(),
+        )?;
         env.set_tracing(true);
         let t0 = std::time::Instant::now();
         let s = rollout(&mut env, &mut OpenLoopTrot::default(), 0, None)?;
@@ -56,7 +72,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let walking: Vec<_> = trace.iter().filter(|t| t.rl_step > 0).collect();
         let duty: Vec<String> = (0..4)
             .map(|l| {
-                let n = walking.iter().filter(|t| t.foot_contacts.is_some_and(|c| c[l])).count();
+                let n = walking
+                    .iter()
+                    .filter(|t| t.foot_contacts.is_some_and(|c| c[l]))
+                    .count();
                 format!("{:.0}", 100.0 * n as f64 / walking.len().max(1) as f64)
             })
             .collect();
@@ -64,9 +83,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "| {name} | {:.3} | {:.4} | {:+.3} | {} | {} | {} | {wall:.1} |",
             s.distance_m,
             s.mean_speed_mps,
-            s.trajectory.last().map(|p| p.y - s.trajectory[0].y).unwrap_or(0.0),
+            s.trajectory
+                .last()
+                .map(|p| p.y - s.trajectory[0].y)
+                .unwrap_or(0.0),
             s.passed,
-            s.termination.clone().unwrap_or_else(|| if s.truncated { "time limit".into() } else { "-".into() }),
+            s.termination.clone().unwrap_or_else(|| if s.truncated {
+                "time limit".into()
+            } else {
+                "-".into()
+            }),
             duty.join("/")
         );
     }

@@ -5,11 +5,13 @@
 //! ```
 use rat_core::model::RobotModel;
 use rat_core::spec::RobotSpec;
-use rat_pybullet::urdf::{robot_urdf, GENERATED_URDF_PATH};
+use rat_pybullet::urdf::{GENERATED_URDF_PATH, robot_urdf};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = RobotModel::compile(&RobotSpec::shipped())?;
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(GENERATED_URDF_PATH);
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(GENERATED_URDF_PATH);
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }

@@ -1,6 +1,6 @@
 //! The in-process backend: one pybullet DIRECT client in this process's embedded Python.
 
-use crate::client::{engine_err, kwargs, vec3, vec4, Client};
+use crate::client::{Client, engine_err, kwargs, vec3, vec4};
 use crate::friction::{self, BulletFriction};
 use crate::python::{self, BACKEND};
 use crate::servo::{JointServo, ServoMode};
@@ -55,7 +55,9 @@ impl std::str::FromStr for ConstraintSolver {
         match s {
             "si" => Ok(ConstraintSolver::SequentialImpulse),
             "dantzig" => Ok(ConstraintSolver::Dantzig),
-            _ => Err(format!("unknown constraint solver `{s}`; use si or dantzig")),
+            _ => Err(format!(
+                "unknown constraint solver `{s}`; use si or dantzig"
+            )),
         }
     }
 }
@@ -76,7 +78,12 @@ pub struct PyBulletOptions {
 
 impl Default for PyBulletOptions {
     fn default() -> Self {
-        PyBulletOptions { servo: ServoMode::default(), contact_compliance: None, constraint_solver: ConstraintSolver::Dantzig, solver_iterations: 200 }
+        PyBulletOptions {
+            servo: ServoMode::default(),
+            contact_compliance: None,
+            constraint_solver: ConstraintSolver::Dantzig,
+            solver_iterations: 200,
+        }
     }
 }
 
@@ -174,7 +181,10 @@ impl std::fmt::Debug for PyBulletBackend {
 }
 
 fn build_err(message: impl Into<String>) -> BackendError {
-    BackendError::Build { backend: BACKEND.into(), message: message.into() }
+    BackendError::Build {
+        backend: BACKEND.into(),
+        message: message.into(),
+    }
 }
 
 fn quat_to_pb(q: &UnitQuaternion<f64>) -> [f64; 4] {
@@ -201,22 +211,38 @@ impl PyBulletBackend {
     ///
     /// # Errors
     /// As [`new`](Self::new); also [`BackendError::Build`] for zero solver iterations.
-    pub fn with_options(scene: &Scene, options: PyBulletOptions) -> Result<PyBulletBackend, BackendError> {
+    pub fn with_options(
+        scene: &Scene,
+        options: PyBulletOptions,
+    ) -> Result<PyBulletBackend, BackendError> {
         python::ensure()?;
         if options.solver_iterations == 0 {
             return Err(build_err("solver_iterations must be at least 1"));
         }
-        if let Some(c) = options.contact_compliance {
-            if !(c.stiffness_n_per_m.is_finite() && c.stiffness_n_per_m > 0.0 && c.damping_ns_per_m.is_finite() && c.damping_ns_per_m >= 0.0) {
-                return Err(build_err(format!("contact compliance {c:?}: stiffness must be positive, damping non-negative, both finite")));
-            }
+        if let Some(c) = options.contact_compliance
+            && !(c.stiffness_n_per_m.is_finite()
+                && c.stiffness_n_per_m > 0.0
+                && c.damping_ns_per_m.is_finite()
+                && c.damping_ns_per_m >= 0.0)
+        {
+            return Err(build_err(format!(
+                "contact compliance {c:?}: stiffness must be positive, damping non-negative, both finite"
+            )));
         }
         let model = RobotModel::compile(&scene.robot).map_err(|e| build_err(e.to_string()))?;
-        scene.terrain.validate().map_err(|e| build_err(e.to_string()))?;
+        scene
+            .terrain
+            .validate()
+            .map_err(|e| build_err(e.to_string()))?;
         Python::attach(|py| Self::build(py, scene, &model, options))
     }
 
-    fn build(py: Python<'_>, scene: &Scene, model: &RobotModel, options: PyBulletOptions) -> Result<PyBulletBackend, BackendError> {
+    fn build(
+        py: Python<'_>,
+        scene: &Scene,
+        model: &RobotModel,
+        options: PyBulletOptions,
+    ) -> Result<PyBulletBackend, BackendError> {
         let client = Client::connect(py)?;
         let dt = model.timestep_s;
         client.call_kw(
@@ -231,10 +257,25 @@ impl PyBulletBackend {
             )?,
         )?;
         if options.constraint_solver == ConstraintSolver::Dantzig {
-            let dantzig: i32 = client.module.bind(py).getattr("CONSTRAINT_SOLVER_LCP_DANTZIG").and_then(|v| v.extract()).map_err(engine_err("constants"))?;
-            client.call_kw(py, "setPhysicsEngineParameter", (), &kwargs!(py; "constraintSolverType" => dantzig)?)?;
+            let dantzig: i32 = client
+                .module
+                .bind(py)
+                .getattr("CONSTRAINT_SOLVER_LCP_DANTZIG")
+                .and_then(|v| v.extract())
+                .map_err(engine_err("constants"))?;
+            client.call_kw(
+                py,
+                "setPhysicsEngineParameter",
+                (),
+                &kwargs!(py; "constraintSolverType" => dantzig)?,
+            )?;
         }
-        client.call_kw(py, "setGravity", (0.0, 0.0, -model.gravity_mps2), &kwargs!(py;)?)?;
+        client.call_kw(
+            py,
+            "setGravity",
+            (0.0, 0.0, -model.gravity_mps2),
+            &kwargs!(py;)?,
+        )?;
 
         // Friction classes: robot links (body, foot), terrain bodies (ground, obstacles).
         let mut robot_classes: Vec<Friction> = vec![];
@@ -244,13 +285,35 @@ impl PyBulletBackend {
                 v.len() - 1
             })
         };
-        let link_friction = |b: &rat_core::model::BodyModel| b.geoms.iter().find(|g| g.collide && g.foot.is_none()).map(|g| g.friction);
-        let body_class: Vec<Option<usize>> = model.bodies.iter().map(|b| link_friction(b).map(|f| class_of(f, &mut robot_classes))).collect();
-        let foot_class: Vec<usize> =
-            model.feet.iter().map(|f| class_of(model.bodies[f.body].geoms[f.geom].friction, &mut robot_classes)).collect();
+        let link_friction = |b: &rat_core::model::BodyModel| {
+            b.geoms
+                .iter()
+                .find(|g| g.collide && g.foot.is_none())
+                .map(|g| g.friction)
+        };
+        let body_class: Vec<Option<usize>> = model
+            .bodies
+            .iter()
+            .map(|b| link_friction(b).map(|f| class_of(f, &mut robot_classes)))
+            .collect();
+        let foot_class: Vec<usize> = model
+            .feet
+            .iter()
+            .map(|f| {
+                class_of(
+                    model.bodies[f.body].geoms[f.geom].friction,
+                    &mut robot_classes,
+                )
+            })
+            .collect();
         let terrain = &scene.terrain;
         let mut terrain_frictions = vec![terrain.friction];
-        terrain_frictions.extend(terrain.obstacles.iter().map(|o| o.friction_or(terrain.friction)));
+        terrain_frictions.extend(
+            terrain
+                .obstacles
+                .iter()
+                .map(|o| o.friction_or(terrain.friction)),
+        );
         let plan = friction::plan(&robot_classes, &terrain_frictions)
             .map_err(|e| build_err(format!("terrain `{}`: {e}", terrain.name)))?;
 
@@ -265,18 +328,34 @@ impl PyBulletBackend {
             )?;
             Ok(())
         };
-        let plane_shape = client.call_kw(py, "createCollisionShape", (c.geom_plane,), &kwargs!(py; "planeNormal" => [0.0, 0.0, 1.0])?)?;
+        let plane_shape = client.call_kw(
+            py,
+            "createCollisionShape",
+            (c.geom_plane,),
+            &kwargs!(py; "planeNormal" => [0.0, 0.0, 1.0])?,
+        )?;
         let plane: i32 = client
-            .call_kw(py, "createMultiBody", (), &kwargs!(py; "baseMass" => 0.0, "baseCollisionShapeIndex" => plane_shape)?)?
+            .call_kw(
+                py,
+                "createMultiBody",
+                (),
+                &kwargs!(py; "baseMass" => 0.0, "baseCollisionShapeIndex" => plane_shape)?,
+            )?
             .extract()
             .map_err(engine_err("createMultiBody"))?;
         set_friction(plane, -1, &plan.terrain[0])?;
         for (k, o) in terrain.obstacles.iter().enumerate() {
             let shape = match o.shape {
-                TerrainShape::Box { half_extents_m } => {
-                    client.call_kw(py, "createCollisionShape", (c.geom_box,), &kwargs!(py; "halfExtents" => half_extents_m)?)?
-                }
-                TerrainShape::Cylinder { radius_m, half_length_m } => client.call_kw(
+                TerrainShape::Box { half_extents_m } => client.call_kw(
+                    py,
+                    "createCollisionShape",
+                    (c.geom_box,),
+                    &kwargs!(py; "halfExtents" => half_extents_m)?,
+                )?,
+                TerrainShape::Cylinder {
+                    radius_m,
+                    half_length_m,
+                } => client.call_kw(
                     py,
                     "createCollisionShape",
                     (c.geom_cylinder,),
@@ -299,23 +378,47 @@ impl PyBulletBackend {
         // The robot.
         let text = urdf::robot_urdf(model);
         let robot = client.load_urdf_text(py, &text, [0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0])?;
-        let n: i32 = client.call_kw(py, "getNumJoints", (robot,), &kwargs!(py;)?)?.extract().map_err(engine_err("getNumJoints"))?;
+        let n: i32 = client
+            .call_kw(py, "getNumJoints", (robot,), &kwargs!(py;)?)?
+            .extract()
+            .map_err(engine_err("getNumJoints"))?;
         let mut names = std::collections::HashMap::new();
         for i in 0..n {
             let info = client.call_kw(py, "getJointInfo", (robot, i), &kwargs!(py;)?)?;
-            let name: Vec<u8> = info.get_item(1).and_then(|v| v.extract()).map_err(engine_err("getJointInfo"))?;
+            let name: Vec<u8> = info
+                .get_item(1)
+                .and_then(|v| v.extract())
+                .map_err(engine_err("getJointInfo"))?;
             names.insert(String::from_utf8_lossy(&name).into_owned(), i);
         }
-        let index = |name: &str| names.get(name).copied().ok_or_else(|| build_err(format!("the loaded URDF has no joint `{name}`")));
-        let joint_ids: Vec<i32> = model.joints.iter().map(|j| index(&j.name)).collect::<Result<_, _>>()?;
+        let index = |name: &str| {
+            names
+                .get(name)
+                .copied()
+                .ok_or_else(|| build_err(format!("the loaded URDF has no joint `{name}`")))
+        };
+        let joint_ids: Vec<i32> = model
+            .joints
+            .iter()
+            .map(|j| index(&j.name))
+            .collect::<Result<_, _>>()?;
         let mut foot_links = [0; 4];
         for leg in Leg::ALL {
             foot_links[leg.index()] = index(&format!("{}_fixed", urdf::foot_link_name(leg)))?;
         }
         // No base damping (MuJoCo has none), no joint damping (in the servo law), no speed cap.
-        client.call_kw(py, "changeDynamics", (robot, -1), &kwargs!(py; "linearDamping" => 0.0, "angularDamping" => 0.0)?)?;
+        client.call_kw(
+            py,
+            "changeDynamics",
+            (robot, -1),
+            &kwargs!(py; "linearDamping" => 0.0, "angularDamping" => 0.0)?,
+        )?;
         for (b, class) in body_class.iter().enumerate() {
-            let link = if b == 0 { -1 } else { joint_ids[model.bodies[b].joint.unwrap_or(0)] };
+            let link = if b == 0 {
+                -1
+            } else {
+                joint_ids[model.bodies[b].joint.unwrap_or(0)]
+            };
             if let Some(k) = class {
                 set_friction(robot, link, &plan.robot[*k])?;
             }
@@ -324,7 +427,12 @@ impl PyBulletBackend {
             set_friction(robot, foot_links[leg], &plan.robot[*k])?;
         }
         for &j in &joint_ids {
-            client.call_kw(py, "changeDynamics", (robot, j), &kwargs!(py; "jointDamping" => 0.0, "maxJointVelocity" => 1000.0)?)?;
+            client.call_kw(
+                py,
+                "changeDynamics",
+                (robot, j),
+                &kwargs!(py; "jointDamping" => 0.0, "maxJointVelocity" => 1000.0)?,
+            )?;
         }
         if let Some(cc) = options.contact_compliance {
             for link in -1..n {
@@ -341,14 +449,28 @@ impl PyBulletBackend {
         if options.servo == ServoMode::ExplicitTorque {
             for (j, &link) in joint_ids.iter().enumerate() {
                 let info = client.call_kw(py, "getDynamicsInfo", (robot, link), &kwargs!(py;)?)?;
-                let diag: [f64; 3] = info.get_item(2).and_then(|v| v.extract()).map_err(engine_err("getDynamicsInfo"))?;
-                let orn: [f64; 4] = info.get_item(4).and_then(|v| v.extract()).map_err(engine_err("getDynamicsInfo"))?;
+                let diag: [f64; 3] = info
+                    .get_item(2)
+                    .and_then(|v| v.extract())
+                    .map_err(engine_err("getDynamicsInfo"))?;
+                let orn: [f64; 4] = info
+                    .get_item(4)
+                    .and_then(|v| v.extract())
+                    .map_err(engine_err("getDynamicsInfo"))?;
                 let axis = quat_from_pb(orn) * Vector3::y();
                 if (axis - Vector3::y()).norm() > 1e-9 {
-                    return Err(build_err(format!("joint {}: the link's principal frame does not keep +y", model.joints[j].name)));
+                    return Err(build_err(format!(
+                        "joint {}: the link's principal frame does not keep +y",
+                        model.joints[j].name
+                    )));
                 }
                 let boosted = [diag[0], diag[1] + servos[j].armature, diag[2]];
-                client.call_kw(py, "changeDynamics", (robot, link), &kwargs!(py; "localInertiaDiagonal" => boosted)?)?;
+                client.call_kw(
+                    py,
+                    "changeDynamics",
+                    (robot, link),
+                    &kwargs!(py; "localInertiaDiagonal" => boosted)?,
+                )?;
             }
             let zeros = [0.0; NUM_JOINTS];
             client.call_kw(
@@ -360,17 +482,42 @@ impl PyBulletBackend {
         }
         // pybullet's base frame is the base link's inertial frame: keep it to convert poses.
         let info = client.call_kw(py, "getDynamicsInfo", (robot, -1), &kwargs!(py;)?)?;
-        let com_position: [f64; 3] = info.get_item(3).and_then(|v| v.extract()).map_err(engine_err("getDynamicsInfo"))?;
-        let com_orn: [f64; 4] = info.get_item(4).and_then(|v| v.extract()).map_err(engine_err("getDynamicsInfo"))?;
-        let mass: f64 = info.get_item(0).and_then(|v| v.extract()).map_err(engine_err("getDynamicsInfo"))?;
+        let com_position: [f64; 3] = info
+            .get_item(3)
+            .and_then(|v| v.extract())
+            .map_err(engine_err("getDynamicsInfo"))?;
+        let com_orn: [f64; 4] = info
+            .get_item(4)
+            .and_then(|v| v.extract())
+            .map_err(engine_err("getDynamicsInfo"))?;
+        let mass: f64 = info
+            .get_item(0)
+            .and_then(|v| v.extract())
+            .map_err(engine_err("getDynamicsInfo"))?;
         if (mass - model.bodies[0].mass_kg).abs() > 1e-9 {
-            return Err(build_err(format!("pybullet loaded a trunk of {mass} kg, the model has {} kg", model.bodies[0].mass_kg)));
+            return Err(build_err(format!(
+                "pybullet loaded a trunk of {mass} kg, the model has {} kg",
+                model.bodies[0].mass_kg
+            )));
         }
-        let rest_state: i32 = client.fns.save_state.bind(py).call1((client.cid,)).and_then(|v| v.extract()).map_err(engine_err("saveState"))?;
+        let rest_state: i32 = client
+            .fns
+            .save_state
+            .bind(py)
+            .call1((client.cid,))
+            .and_then(|v| v.extract())
+            .map_err(engine_err("saveState"))?;
         let gains: (Vec<f64>, Vec<f64>) = servos.iter().map(|s| s.implicit_gains(dt)).unzip();
-        let implicit_gains = PyTuple::new(py, [PyTuple::new(py, gains.0), PyTuple::new(py, gains.1)].into_iter().collect::<PyResult<Vec<_>>>().map_err(engine_err("gains"))?)
-            .map_err(engine_err("gains"))?;
-        let forces = PyTuple::new(py, servos.iter().map(|s| s.torque_limit)).map_err(engine_err("forces"))?;
+        let implicit_gains = PyTuple::new(
+            py,
+            [PyTuple::new(py, gains.0), PyTuple::new(py, gains.1)]
+                .into_iter()
+                .collect::<PyResult<Vec<_>>>()
+                .map_err(engine_err("gains"))?,
+        )
+        .map_err(engine_err("gains"))?;
+        let forces = PyTuple::new(py, servos.iter().map(|s| s.torque_limit))
+            .map_err(engine_err("forces"))?;
         let zeros = PyTuple::new(py, [0.0f64; NUM_JOINTS]).map_err(engine_err("zeros"))?;
         Ok(PyBulletBackend {
             uid: NEXT_UID.fetch_add(1, Ordering::Relaxed),
@@ -440,7 +587,10 @@ impl PyBulletBackend {
     ///
     /// # Errors
     /// What `f` returns, or [`BackendError`] if Python is unavailable.
-    pub fn with_pybullet<R>(&self, f: impl for<'py> FnOnce(Python<'py>, &Bound<'py, PyModule>, i32) -> R) -> Result<R, BackendError> {
+    pub fn with_pybullet<R>(
+        &self,
+        f: impl for<'py> FnOnce(Python<'py>, &Bound<'py, PyModule>, i32) -> R,
+    ) -> Result<R, BackendError> {
         python::with_python(|py| f(py, self.client.module.bind(py), self.client.cid))
     }
 
@@ -450,7 +600,12 @@ impl PyBulletBackend {
             Err(p) => std::mem::take(&mut *p.into_inner()),
         };
         for id in dead {
-            self.client.fns.remove_state.bind(py).call1((id, self.client.cid)).map_err(engine_err("removeState"))?;
+            self.client
+                .fns
+                .remove_state
+                .bind(py)
+                .call1((id, self.client.cid))
+                .map_err(engine_err("removeState"))?;
         }
         Ok(())
     }
@@ -503,14 +658,24 @@ impl PyBulletBackend {
             }
             ServoMode::ExplicitTorque => {
                 let mut tau = [0.0; NUM_JOINTS];
-                for j in 0..NUM_JOINTS {
+                for (j, t) in tau.iter_mut().enumerate() {
                     let [qj, vj, _] = st.joints[j];
                     let (applied, actuator) = self.servos[j].explicit_torque(st.targets[j], qj, vj);
-                    tau[j] = applied;
+                    *t = applied;
                     st.actuator[j] = actuator;
                 }
                 let t = PyTuple::new(py, tau)?;
-                c.fns.set_joint_motor_control_array.bind(py).call1((self.robot, joints, c.c.torque_control, &t, &t, &t, &t, &t, c.cid))?;
+                c.fns.set_joint_motor_control_array.bind(py).call1((
+                    self.robot,
+                    joints,
+                    c.c.torque_control,
+                    &t,
+                    &t,
+                    &t,
+                    &t,
+                    &t,
+                    c.cid,
+                ))?;
             }
         }
         Ok(())
@@ -524,11 +689,19 @@ impl PyBulletBackend {
         let pose = pose.cast::<PyTuple>()?;
         let com_world = Vector3::from(vec3(&*pose.get_borrowed_item(0)?)?);
         let com_orn = quat_from_pb(vec4(&*pose.get_borrowed_item(1)?)?);
-        let vel = c.fns.get_base_velocity.bind(py).call1((self.robot, c.cid))?;
+        let vel = c
+            .fns
+            .get_base_velocity
+            .bind(py)
+            .call1((self.robot, c.cid))?;
         let vel = vel.cast::<PyTuple>()?;
         let v_com = Vector3::from(vec3(&*vel.get_borrowed_item(0)?)?);
         let omega = Vector3::from(vec3(&*vel.get_borrowed_item(1)?)?);
-        let contacts = c.fns.get_contact_points.bind(py).call1((self.robot, -1, -2, -2, c.cid))?;
+        let contacts = c
+            .fns
+            .get_contact_points
+            .bind(py)
+            .call1((self.robot, -1, -2, -2, c.cid))?;
         let mut feet = [false; 4];
         if let Ok(list) = contacts.cast::<PyTuple>() {
             for p in list.iter() {
@@ -551,7 +724,9 @@ impl PyBulletBackend {
                 ServoMode::ExplicitTorque => {}
                 ServoMode::Emulated | ServoMode::ImplicitPd => {
                     for j in 0..NUM_JOINTS {
-                        let armature = self.servos[j].armature * (st.joints[j][1] - st.previous_qdot[j]) / self.dt;
+                        let armature = self.servos[j].armature
+                            * (st.joints[j][1] - st.previous_qdot[j])
+                            / self.dt;
                         st.actuator[j] = st.joints[j][2] + armature;
                     }
                 }
@@ -574,24 +749,42 @@ impl PyBulletBackend {
 
     fn check_divergence(&self) -> Result<(), BackendError> {
         let f = &self.st.frame;
-        let diverged = |reason| Err(BackendError::Diverged { backend: BACKEND.into(), sim_time_s: f.sim_time_s, reason });
+        let diverged = |reason| {
+            Err(BackendError::Diverged {
+                backend: BACKEND.into(),
+                sim_time_s: f.sim_time_s,
+                reason,
+            })
+        };
         if let Some(reason) = f.non_finite() {
             return diverged(reason);
         }
         let speed = f.imu_velocity_body.norm();
         if speed > MAX_BODY_SPEED_MPS {
-            return diverged(DivergenceReason::OutOfBounds { quantity: "body speed (m/s)".into(), value: speed, limit: MAX_BODY_SPEED_MPS });
+            return diverged(DivergenceReason::OutOfBounds {
+                quantity: "body speed (m/s)".into(),
+                value: speed,
+                limit: MAX_BODY_SPEED_MPS,
+            });
         }
-        let joint = f.joint_velocities.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let joint = f
+            .joint_velocities
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
         if joint > MAX_JOINT_SPEED_RADPS {
-            return diverged(DivergenceReason::OutOfBounds { quantity: "joint speed (rad/s)".into(), value: joint, limit: MAX_JOINT_SPEED_RADPS });
+            return diverged(DivergenceReason::OutOfBounds {
+                quantity: "joint speed (rad/s)".into(),
+                value: joint,
+                limit: MAX_JOINT_SPEED_RADPS,
+            });
         }
         Ok(())
     }
 
     fn ensure_fresh(&mut self, py: Python<'_>) -> Result<(), BackendError> {
         if !self.st.fresh {
-            self.read_state(py, false).map_err(engine_err("reading the state"))?;
+            self.read_state(py, false)
+                .map_err(engine_err("reading the state"))?;
         }
         Ok(())
     }
@@ -608,7 +801,10 @@ fn restore_state(py: Python<'_>, c: &Client, id: i32) -> PyResult<()> {
 fn check_finite(what: &str, values: &[f64]) -> Result<(), BackendError> {
     match values.iter().position(|v| !v.is_finite()) {
         None => Ok(()),
-        Some(i) => Err(BackendError::Engine { backend: BACKEND.into(), message: format!("{what}[{i}] = {} is not finite", values[i]) }),
+        Some(i) => Err(BackendError::Engine {
+            backend: BACKEND.into(),
+            message: format!("{what}[{i}] = {} is not finite", values[i]),
+        }),
     }
 }
 
@@ -625,7 +821,10 @@ impl PhysicsBackend for PyBulletBackend {
 
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
         check_finite("initial body position", initial.body_position_m.as_slice())?;
-        check_finite("initial body orientation", initial.body_orientation.coords.as_slice())?;
+        check_finite(
+            "initial body orientation",
+            initial.body_orientation.coords.as_slice(),
+        )?;
         check_finite("initial joint angles", &initial.joint_angles)?;
         check_finite("initial joint targets", &initial.joint_targets)?;
         let com_orn = initial.body_orientation * self.com_rotation;
@@ -640,26 +839,44 @@ impl PhysicsBackend for PyBulletBackend {
             c.fns
                 .reset_base_pose
                 .bind(py)
-                .call1((self.robot, com_pos.as_slice().to_vec(), quat_to_pb(&com_orn).to_vec(), c.cid))
+                .call1((
+                    self.robot,
+                    com_pos.as_slice().to_vec(),
+                    quat_to_pb(&com_orn).to_vec(),
+                    c.cid,
+                ))
                 .map_err(&err)?;
-            c.fns.reset_base_velocity.bind(py).call1((self.robot, [0.0; 3], [0.0; 3], c.cid)).map_err(&err)?;
+            c.fns
+                .reset_base_velocity
+                .bind(py)
+                .call1((self.robot, [0.0; 3], [0.0; 3], c.cid))
+                .map_err(&err)?;
             // restoreState does not remove contact manifolds created after the saved state: a
             // robot reset to where it stood would warm-start from the old contact impulses.
             // Re-adding every robot collider (same filter group and mask as the URDF loader's
             // defaults for dynamic links) drops its broadphase pairs and their manifolds.
             for link in -1..self.num_links {
-                c.fns.set_collision_filter.bind(py).call1((self.robot, link, 1, -1, c.cid)).map_err(&err)?;
+                c.fns
+                    .set_collision_filter
+                    .bind(py)
+                    .call1((self.robot, link, 1, -1, c.cid))
+                    .map_err(&err)?;
             }
             let joints = self.joints.bind(py);
             for (j, q) in initial.joint_angles.iter().enumerate() {
                 let link = joints.get_borrowed_item(j).map_err(&err)?;
-                c.fns.reset_joint_state.bind(py).call1((self.robot, link, *q, 0.0, c.cid)).map_err(&err)?;
+                c.fns
+                    .reset_joint_state
+                    .bind(py)
+                    .call1((self.robot, link, *q, 0.0, c.cid))
+                    .map_err(&err)?;
             }
             self.st.steps = 0;
             self.st.holding = false;
             self.st.targets = initial.joint_targets;
             self.st.actuator = [0.0; NUM_JOINTS];
-            self.read_state(py, false).map_err(engine_err("reading the state"))?;
+            self.read_state(py, false)
+                .map_err(engine_err("reading the state"))?;
             self.st.previous_qdot = self.st.frame.joint_velocities;
             Ok(())
         })
@@ -676,10 +893,17 @@ impl PhysicsBackend for PyBulletBackend {
         check_finite("joint targets", &self.st.targets)?;
         Python::attach(|py| -> Result<(), BackendError> {
             self.ensure_fresh(py)?;
-            self.command(py, self.options.servo).map_err(engine_err("setJointMotorControlArray"))?;
-            self.client.fns.step.bind(py).call1((self.client.cid,)).map_err(engine_err("stepSimulation"))?;
+            self.command(py, self.options.servo)
+                .map_err(engine_err("setJointMotorControlArray"))?;
+            self.client
+                .fns
+                .step
+                .bind(py)
+                .call1((self.client.cid,))
+                .map_err(engine_err("stepSimulation"))?;
             self.st.steps += 1;
-            self.read_state(py, true).map_err(engine_err("reading the state"))
+            self.read_state(py, true)
+                .map_err(engine_err("reading the state"))
         })?;
         self.check_divergence()
     }
@@ -693,7 +917,12 @@ impl PhysicsBackend for PyBulletBackend {
             if !self.st.holding {
                 self.command(py, ServoMode::ImplicitPd)?;
             }
-            self.client.fns.step.bind(py).call1((self.client.cid,)).map(|_| ())
+            self.client
+                .fns
+                .step
+                .bind(py)
+                .call1((self.client.cid,))
+                .map(|_| ())
         })
         .map_err(engine_err("stepSimulation"))?;
         self.st.steps += 1;
@@ -719,8 +948,18 @@ impl PhysicsBackend for PyBulletBackend {
                 .bind(py)
                 .call1((self.client.cid,))
                 .and_then(|v| v.extract())
-                .map_err(|e| BackendError::Snapshot { backend: BACKEND.into(), message: format!("saveState: {e}") })?;
-            Ok(PyBulletSnapshot { owner: self.uid, state: Arc::new(StateHandle { id, graveyard: self.graveyard.clone() }), dynamic: self.st })
+                .map_err(|e| BackendError::Snapshot {
+                    backend: BACKEND.into(),
+                    message: format!("saveState: {e}"),
+                })?;
+            Ok(PyBulletSnapshot {
+                owner: self.uid,
+                state: Arc::new(StateHandle {
+                    id,
+                    graveyard: self.graveyard.clone(),
+                }),
+                dynamic: self.st,
+            })
         })
     }
 
@@ -734,8 +973,10 @@ impl PhysicsBackend for PyBulletBackend {
         Python::attach(|py| -> Result<(), BackendError> {
             self.drain_graveyard(py)?;
             let c = &self.client;
-            restore_state(py, c, snapshot.state.id)
-                .map_err(|e| BackendError::Snapshot { backend: BACKEND.into(), message: format!("restoreState: {e}") })?;
+            restore_state(py, c, snapshot.state.id).map_err(|e| BackendError::Snapshot {
+                backend: BACKEND.into(),
+                message: format!("restoreState: {e}"),
+            })?;
             Ok(())
         })?;
         self.st = snapshot.dynamic;

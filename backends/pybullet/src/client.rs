@@ -15,10 +15,13 @@ use std::io::Write;
 macro_rules! kwargs {
     ($py:expr; $($k:literal => $v:expr),* $(,)?) => {{
         let d = pyo3::types::PyDict::new($py);
-        let filled: pyo3::PyResult<()> = (|| {
-            $( d.set_item($k, $v)?; )*
-            Ok(())
-        })();
+        #[allow(unused_mut)]
+        let mut filled: pyo3::PyResult<()> = Ok(());
+        $(
+            if filled.is_ok() {
+                filled = d.set_item($k, $v);
+            }
+        )*
         filled.map(|_| d).map_err($crate::client::engine_err("building keyword arguments"))
     }};
 }
@@ -26,7 +29,10 @@ pub(crate) use kwargs;
 
 /// A Python error as a backend engine error, with what was being done.
 pub(crate) fn engine_err(what: &str) -> impl Fn(PyErr) -> BackendError + '_ {
-    move |e| BackendError::Engine { backend: BACKEND.into(), message: format!("{what}: {e}") }
+    move |e| BackendError::Engine {
+        backend: BACKEND.into(),
+        message: format!("{what}: {e}"),
+    }
 }
 
 /// pybullet constants of this build.
@@ -70,18 +76,32 @@ impl Client {
     /// Connects a new DIRECT client with pybullet's file cache off (a reused path, as memfd
     /// descriptors are, would otherwise load the previous file's content).
     pub fn connect(py: Python<'_>) -> Result<Client, BackendError> {
-        let p = py.import("pybullet").map_err(engine_err("import pybullet"))?;
+        let p = py
+            .import("pybullet")
+            .map_err(engine_err("import pybullet"))?;
         let err = engine_err("connecting a DIRECT client");
-        let direct: i32 = p.getattr("DIRECT").and_then(|v| v.extract()).map_err(&err)?;
-        let cid: i32 = with_c_stdout_on_stderr(|| p.call_method1("connect", (direct,))).and_then(|v| v.extract()).map_err(&err)?;
+        let direct: i32 = p
+            .getattr("DIRECT")
+            .and_then(|v| v.extract())
+            .map_err(&err)?;
+        let cid: i32 = with_c_stdout_on_stderr(|| p.call_method1("connect", (direct,)))
+            .and_then(|v| v.extract())
+            .map_err(&err)?;
         if cid < 0 {
-            return Err(BackendError::Engine { backend: BACKEND.into(), message: "pybullet.connect(DIRECT) returned -1".into() });
+            return Err(BackendError::Engine {
+                backend: BACKEND.into(),
+                message: "pybullet.connect(DIRECT) returned -1".into(),
+            });
         }
         let f = |name: &str| -> Result<Py<PyAny>, BackendError> {
-            p.getattr(name).map(Bound::unbind).map_err(engine_err("looking up pybullet functions"))
+            p.getattr(name)
+                .map(Bound::unbind)
+                .map_err(engine_err("looking up pybullet functions"))
         };
         let k = |name: &str| -> Result<i32, BackendError> {
-            p.getattr(name).and_then(|v| v.extract()).map_err(engine_err("looking up pybullet constants"))
+            p.getattr(name)
+                .and_then(|v| v.extract())
+                .map_err(engine_err("looking up pybullet constants"))
         };
         let client = Client {
             fns: Functions {
@@ -111,7 +131,12 @@ impl Client {
             module: p.unbind(),
             cid,
         };
-        client.call_kw(py, "setPhysicsEngineParameter", (), &kwargs!(py; "enableFileCaching" => 0)?)?;
+        client.call_kw(
+            py,
+            "setPhysicsEngineParameter",
+            (),
+            &kwargs!(py; "enableFileCaching" => 0)?,
+        )?;
         Ok(client)
     }
 
@@ -127,7 +152,7 @@ impl Client {
         let err = engine_err(name);
         kw.set_item("physicsClientId", self.cid).map_err(&err)?;
         let f = self.module.bind(py).getattr(name).map_err(&err)?;
-        with_c_stdout_on_stderr(|| f.call(args, Some(&kw))).map_err(&err)
+        with_c_stdout_on_stderr(|| f.call(args, Some(kw))).map_err(&err)
     }
 
     /// Loads URDF text. pybullet only loads from a path: the text goes into an anonymous memory
@@ -147,7 +172,9 @@ impl Client {
                 "useFixedBase" => false,
                 "flags" => self.c.urdf_use_inertia_from_file,
             )?;
-            self.call_kw(py, "loadURDF", (path,), &kw)?.extract().map_err(engine_err("loadURDF result"))
+            self.call_kw(py, "loadURDF", (path,), &kw)?
+                .extract()
+                .map_err(engine_err("loadURDF result"))
         };
         // SAFETY: memfd_create with a static NUL-terminated name; the fd is owned by `file`.
         let fd = unsafe { libc::memfd_create(c"rat-pybullet.urdf".as_ptr(), libc::MFD_CLOEXEC) };
@@ -155,13 +182,18 @@ impl Client {
             use std::os::fd::FromRawFd;
             // SAFETY: `fd` is a fresh descriptor returned above, owned from here on.
             let mut file = unsafe { std::fs::File::from_raw_fd(fd) };
-            if file.write_all(text.as_bytes()).and_then(|_| file.flush()).is_ok() {
+            if file
+                .write_all(text.as_bytes())
+                .and_then(|_| file.flush())
+                .is_ok()
+            {
                 return load(&format!("/proc/self/fd/{fd}"));
             }
         }
         static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
         let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let path = std::env::temp_dir().join(format!("rat-pybullet-{}-{n}.urdf", std::process::id()));
+        let path =
+            std::env::temp_dir().join(format!("rat-pybullet-{}-{n}.urdf", std::process::id()));
         std::fs::write(&path, text).map_err(|e| BackendError::Build {
             backend: BACKEND.into(),
             message: format!("cannot write the URDF to {}: {e}", path.display()),
@@ -173,13 +205,27 @@ impl Client {
 
     /// `getJointStates` for the cached joint tuple: `(q, qdot, applied motor torque)` per joint.
     #[inline]
-    pub fn joint_states(&self, py: Python<'_>, body: i32, joints: &Bound<'_, PyTuple>, out: &mut [[f64; 3]]) -> PyResult<()> {
-        let r = self.fns.get_joint_states.bind(py).call1((body, joints, self.cid))?;
+    pub fn joint_states(
+        &self,
+        py: Python<'_>,
+        body: i32,
+        joints: &Bound<'_, PyTuple>,
+        out: &mut [[f64; 3]],
+    ) -> PyResult<()> {
+        let r = self
+            .fns
+            .get_joint_states
+            .bind(py)
+            .call1((body, joints, self.cid))?;
         let states = r.cast::<PyTuple>()?;
         for (i, o) in out.iter_mut().enumerate() {
             let s = states.get_borrowed_item(i)?;
             let s = s.cast::<PyTuple>()?;
-            *o = [s.get_borrowed_item(0)?.extract()?, s.get_borrowed_item(1)?.extract()?, s.get_borrowed_item(3)?.extract()?];
+            *o = [
+                s.get_borrowed_item(0)?.extract()?,
+                s.get_borrowed_item(1)?.extract()?,
+                s.get_borrowed_item(3)?.extract()?,
+            ];
         }
         Ok(())
     }
@@ -202,7 +248,11 @@ impl Drop for Client {
 #[inline]
 pub(crate) fn vec3(t: &Bound<'_, PyAny>) -> PyResult<[f64; 3]> {
     let t = t.cast::<PyTuple>()?;
-    Ok([t.get_borrowed_item(0)?.extract()?, t.get_borrowed_item(1)?.extract()?, t.get_borrowed_item(2)?.extract()?])
+    Ok([
+        t.get_borrowed_item(0)?.extract()?,
+        t.get_borrowed_item(1)?.extract()?,
+        t.get_borrowed_item(2)?.extract()?,
+    ])
 }
 
 /// Reads a Python 4-sequence of floats.

@@ -69,31 +69,66 @@ pub fn plan(robot: &[Friction], terrain: &[Friction]) -> Result<FrictionPlan, St
     let want = |i: usize, j: usize| robot[i].combine(terrain[j]);
     // Sliding: t'_0 = 1, r'_i = max(r_i, t_0), t'_j = max(r_0, t_j) / r'_0.
     let robot_lat: Vec<f64> = robot.iter().map(|r| r.combine(*t0).sliding).collect();
-    let terrain_lat: Vec<f64> = terrain.iter().map(|t| r0.combine(*t).sliding / robot_lat[0]).collect();
-    if robot_lat.iter().chain(&terrain_lat).any(|v| !(v.is_finite() && *v > 0.0)) {
-        return Err("sliding friction must be positive on both sides for Bullet's product rule".into());
+    let terrain_lat: Vec<f64> = terrain
+        .iter()
+        .map(|t| r0.combine(*t).sliding / robot_lat[0])
+        .collect();
+    if robot_lat
+        .iter()
+        .chain(&terrain_lat)
+        .any(|v| !(v.is_finite() && *v > 0.0))
+    {
+        return Err(
+            "sliding friction must be positive on both sides for Bullet's product rule".into(),
+        );
     }
     // Torsional and rolling: all on one side, `x_pair = x_side * f_other`.
     let one_sided = |get: fn(&Friction) -> f64| -> Option<(Vec<f64>, Vec<f64>)> {
-        let on_robot: Vec<f64> = (0..robot.len()).map(|i| get(&want(i, 0)) / terrain_lat[0]).collect();
-        let ok = (0..robot.len()).all(|i| (0..terrain.len()).all(|j| close(on_robot[i] * terrain_lat[j], get(&want(i, j)))));
+        let on_robot: Vec<f64> = (0..robot.len())
+            .map(|i| get(&want(i, 0)) / terrain_lat[0])
+            .collect();
+        let ok = (0..robot.len()).all(|i| {
+            (0..terrain.len()).all(|j| close(on_robot[i] * terrain_lat[j], get(&want(i, j))))
+        });
         if ok {
             return Some((on_robot, vec![0.0; terrain.len()]));
         }
-        let on_terrain: Vec<f64> = (0..terrain.len()).map(|j| get(&want(0, j)) / robot_lat[0]).collect();
-        let ok = (0..robot.len()).all(|i| (0..terrain.len()).all(|j| close(on_terrain[j] * robot_lat[i], get(&want(i, j)))));
+        let on_terrain: Vec<f64> = (0..terrain.len())
+            .map(|j| get(&want(0, j)) / robot_lat[0])
+            .collect();
+        let ok = (0..robot.len()).all(|i| {
+            (0..terrain.len()).all(|j| close(on_terrain[j] * robot_lat[i], get(&want(i, j))))
+        });
         ok.then(|| (vec![0.0; robot.len()], on_terrain))
     };
-    let (rs, ts) = one_sided(|f| f.torsional).ok_or("torsional friction pairs cannot be represented by Bullet's spinning-friction rule")?;
-    let (rr, tr) = one_sided(|f| f.rolling).ok_or("rolling friction pairs cannot be represented by Bullet's rolling-friction rule")?;
+    let (rs, ts) = one_sided(|f| f.torsional).ok_or(
+        "torsional friction pairs cannot be represented by Bullet's spinning-friction rule",
+    )?;
+    let (rr, tr) = one_sided(|f| f.rolling)
+        .ok_or("rolling friction pairs cannot be represented by Bullet's rolling-friction rule")?;
     let out = FrictionPlan {
-        robot: (0..robot.len()).map(|i| BulletFriction { lateral: robot_lat[i], spinning: rs[i], rolling: rr[i] }).collect(),
-        terrain: (0..terrain.len()).map(|j| BulletFriction { lateral: terrain_lat[j], spinning: ts[j], rolling: tr[j] }).collect(),
+        robot: (0..robot.len())
+            .map(|i| BulletFriction {
+                lateral: robot_lat[i],
+                spinning: rs[i],
+                rolling: rr[i],
+            })
+            .collect(),
+        terrain: (0..terrain.len())
+            .map(|j| BulletFriction {
+                lateral: terrain_lat[j],
+                spinning: ts[j],
+                rolling: tr[j],
+            })
+            .collect(),
     };
     for (i, r) in out.robot.iter().enumerate() {
         for (j, t) in out.terrain.iter().enumerate() {
             let (got, w) = (r.combine(t), want(i, j));
-            if !(close(got.sliding, w.sliding) && close(got.torsional, w.torsional) && close(got.rolling, w.rolling)) {
+            if !(close(got.sliding, w.sliding)
+                && close(got.torsional, w.torsional)
+                && close(got.rolling, w.rolling))
+            {
                 return Err(format!(
                     "Bullet's product rule cannot give robot friction {:?} on terrain friction {:?} the pair value {:?} (max rule); closest is {got:?}",
                     robot[i], terrain[j], w
@@ -109,7 +144,11 @@ mod tests {
     use super::*;
 
     fn f(s: f64, t: f64, r: f64) -> Friction {
-        Friction { sliding: s, torsional: t, rolling: r }
+        Friction {
+            sliding: s,
+            torsional: t,
+            rolling: r,
+        }
     }
 
     #[test]
@@ -133,7 +172,10 @@ mod tests {
             for (j, t) in p.terrain.iter().enumerate() {
                 let want = robot[i].combine(terrain[j]);
                 let got = r.combine(t);
-                assert!((got.sliding - want.sliding).abs() < 1e-12 && (got.torsional - want.torsional).abs() < 1e-12);
+                assert!(
+                    (got.sliding - want.sliding).abs() < 1e-12
+                        && (got.torsional - want.torsional).abs() < 1e-12
+                );
             }
         }
     }

@@ -1,4 +1,105 @@
-//! PyBullet 3.2.7 backend of the rat-robot workspace.
+//! PyBullet 3.2.7 backend of the rat-robot workspace: the same twin and terrains in Bullet,
+//! embedded through pyo3.
+//!
+//! Two [`PhysicsBackend`](rat_core::PhysicsBackend)s:
+//! - [`PyBulletBackend`]: one pybullet DIRECT client in this process's embedded CPython;
+//! - [`PyBulletWorker`]: the same backend in a worker process of its own, behind pipes
+//!   ([`worker`]). PyBullet never releases the GIL, so in-process backends step one at a time;
+//!   threads that each own a worker step in parallel.
+//!
+//! ```no_run
+//! use rat_core::env::Env;
+//! use rat_core::spec::{EnvSpec, Scene};
+//! let scene = Scene::shipped("planks").unwrap();
+//! let backend = rat_pybullet::PyBulletBackend::new(&scene).unwrap(); // or PyBulletWorker::new
+//! let mut env = Env::new(backend, &scene, &EnvSpec::shipped()).unwrap();
+//! let (obs, _) = env.reset(0).unwrap();
+//! let out = env.step(&[1.0; 4]).unwrap();
+//! # let _ = (obs, out);
+//! ```
+//!
+//! # Set-up
+//! Nothing to set by hand: `scripts/setup-venv.sh` creates the project's `.venv` (CPython 3.11,
+//! `pybullet==3.2.7`, numpy), the workspace's `.cargo/config.toml` links Debian's libpython, and
+//! [`python::ensure`] starts the venv's interpreter on first use. Without the venv or its packages
+//! every constructor returns [`BackendError::MissingDependency`](rat_core::BackendError) naming
+//! the script; another pybullet version is a
+//! [`VersionMismatch`](rat_core::BackendError::VersionMismatch).
+//!
+//! # How the twin is built
+//! - **Client.** One DIRECT client per backend; every pybullet call passes its client id
+//!   (positionally, with cached callables, on the hot path).
+//! - **Robot.** [`RobotModel`](rat_core::model::RobotModel) compiled into URDF ([`urdf`]) with
+//!   explicit inertials in their principal frames, loaded with `URDF_USE_INERTIA_FROM_FILE` from
+//!   an in-memory file; checked in at `models/generated/pybullet/rat.urdf` (drift-tested). Self
+//!   collision off, base damping off, joint damping in the servo law, no joint speed cap.
+//! - **Terrain.** A `GEOM_PLANE` at `z = 0` and one static body per obstacle
+//!   (`createCollisionShape` + `createMultiBody`: boxes with their half-extents, cylinders with
+//!   `height = 2 half_length` along local `z`, orientation `R = Rz Ry Rx` from the spec's rpy).
+//! - **Friction.** Bullet multiplies per-link coefficients; [`friction::plan`] picks per-object
+//!   values whose products equal the spec's max rule for every pair (ground 1.0, body 1.0, foot
+//!   1.4: foot on ground = 1.4), torsional and rolling friction included, and rejects terrains
+//!   where no such values exist.
+//! - **Servos.** [`ServoMode::Emulated`] by default; see below.
+//! - **Solver.** [`ConstraintSolver::Dantzig`] with 200 iterations (used when the pivoting solver
+//!   falls back to PGS). Bullet's default sequential-impulse (PGS) solver does not converge with
+//!   1-3 g links against the 0.32 kg trunk: in stance the joints missed their motor targets by
+//!   0.12 rad RMS at 50 iterations (0.01 rad at 200), and its fixed sweep order biased the trot's
+//!   heading (0.9 m sideways over 1.0 m forward on flat). Dantzig solves each step's contact and
+//!   motor LCP exactly and is also faster here (2.0 s against 3.6-4.7 s per 200-step rollout).
+//! - **Sensors.** pybullet's base frame is the trunk's *inertial* frame; poses are converted to the
+//!   trunk frame (origin at the IMU). IMU velocity = `v_com + w x (p_imu - p_com)` and the gyro,
+//!   both rotated into the body frame; foot contacts from one `getContactPoints` per step (a foot
+//!   touches when a point on its link is within 0.1 mm or carries normal force); joint torques are
+//!   Bullet's applied motor torque plus `armature x joint acceleration` (the actuator force MuJoCo
+//!   reports), or the law's torque in [`ServoMode::ExplicitTorque`].
+//! - **Reset, snapshots.** `reset` restores the state saved right after building and re-adds the
+//!   robot's colliders, which drops contact manifolds a previous episode left behind (without
+//!   that, a robot reset to where it stood warm-starts from old impulses and the episode differs
+//!   in the last bits). Snapshots are `saveState` plus the Rust-side state; the pybullet state is
+//!   removed when the last clone is dropped (each costs ~128 KB). Motor commands are resent every
+//!   step, since `saveState` does not hold them.
+//! - **Divergence.** Non-finite sensors, body speed over 50 m/s or joint speed over 500 rad/s end
+//!   the episode as [`BackendError::Diverged`](rat_core::BackendError::Diverged).
+//! - **GIL.** [`python::ensure`] starts Python once per process; every call attaches with
+//!   `Python::attach`; no Rust lock is ever held across a pyo3 call (see [`stdio`]), which keeps
+//!   `cargo test`'s parallel threads correct.
+//! - **Stdout.** pybullet's C-level prints go to stderr: import, connect, loading, building and
+//!   `restoreState` run with fd 1 pointed at stderr ([`stdio::with_c_stdout_on_stderr`]), and a
+//!   worker's stdout is its protocol pipe with its fd 1 on stderr.
+//!
+//! # Servo mode, measured
+//! `examples/servo-compare.rs` runs the same robot, initial state and targets in MuJoCo 3.17 (the
+//! MuJoCo backend's MJCF through the venv's `mujoco`) and in each mode (Dantzig solver, shipped
+//! spec). RMS joint-angle difference to MuJoCo (rad):
+//!
+//! | scenario | emulated | implicit_pd | explicit_torque |
+//! |---|---:|---:|---:|
+//! | 0.3 rad steps in free fall (conformance `servo_step`), 0.15 s | **0.0023** | 0.0411 | 0.0286 |
+//! | trot targets in free fall, 1.4 s | **0.0028** | 0.0536 | 0.0332 |
+//! | trot on flat ground, 18.8 s | 0.0200 | 0.0259 | 0.0148 |
+//! | forward distance on flat (MuJoCo 2.132 m) | **1.943 m** | 0.192 m | -0.234 m |
+//!
+//! The LF knee's 0.3 rad step rises (10-90 %) in 16 ms with 42 % overshoot in MuJoCo and in
+//! `emulated`, in 2 ms with 2 % in `implicit_pd` (no saturation through the armature: the motor only
+//! sees the 1e-6 kg m^2 link) and in 16 ms with 8 % in `explicit_torque` (the armature as link
+//! inertia also couples to the trunk). `emulated` reproduces MuJoCo's saturated, armature-loaded
+//! servo and is the only mode that walks like it, so it is the default.
+//!
+//! # Differences from MuJoCo
+//! With the shipped spec the open-loop trot (200 RL steps) gives, Bullet against MuJoCo (forward
+//! distance): flat 1.94 / 2.13 m, uphill 1.58 / 1.62 m, logs 1.05 / 0.87 m, planks 0.35 (falls at
+//! the first plank) / 0.96 m, stairs 0.41 / 1.31 m. The joints follow the same trajectories (RMS
+//! 0.02 rad apart) and the trunk pitches alike (-0.098 / -0.096 rad on flat); the feet stay on the
+//! ground longer in Bullet (duty 47/47/85/85 % against 36/37/73/71 %, LF/RF/LH/RH): Bullet's
+//! contacts are rigid, MuJoCo's soft (its default `solref` 0.02 s). The contact model is the
+//! difference: giving the robot's Bullet contacts a compliance of 300 N/m, 8 N s/m
+//! ([`ContactCompliance`], off by default; about MuJoCo's default for a quarter of the robot's
+//! mass) gives 2.136 m on flat, MuJoCo's figure, but then the robot falls on the slope at 0.65 m;
+//! under sequential impulse the same compliance raises flat from 1.05 to 1.69 m, and lower foot
+//! friction speeds the trot up too (1.0 instead of 1.4: +30 %): feet that touch down early drag.
+//! The spec fixes neither contact compliance nor solver, so each engine keeps its own; the spec
+//! could carry a contact compliance every engine applies.
 #![warn(missing_docs)]
 
 mod backend;
@@ -10,6 +111,8 @@ pub mod stdio;
 pub mod urdf;
 pub mod worker;
 
-pub use backend::{ConstraintSolver, ContactCompliance, PyBulletBackend, PyBulletOptions, PyBulletSnapshot};
+pub use backend::{
+    ConstraintSolver, ContactCompliance, PyBulletBackend, PyBulletOptions, PyBulletSnapshot,
+};
 pub use servo::ServoMode;
 pub use worker::{PyBulletWorker, PyBulletWorkerSnapshot};

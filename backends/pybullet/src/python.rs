@@ -52,7 +52,11 @@ pub struct PythonInfo {
 }
 
 fn missing(what: impl Into<String>) -> BackendError {
-    BackendError::MissingDependency { backend: BACKEND.into(), what: what.into(), install: INSTALL_HINT.into() }
+    BackendError::MissingDependency {
+        backend: BACKEND.into(),
+        what: what.into(),
+        install: INSTALL_HINT.into(),
+    }
 }
 
 fn has_venv(dir: &Path) -> bool {
@@ -69,7 +73,11 @@ pub fn venv_dir() -> Option<PathBuf> {
     if let Some(ws) = option_env!("RAT_WORKSPACE_DIR").filter(|s| !s.is_empty()) {
         candidates.push(Path::new(ws).join(".venv"));
     }
-    candidates.extend(Path::new(env!("CARGO_MANIFEST_DIR")).ancestors().map(|a| a.join(".venv")));
+    candidates.extend(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .ancestors()
+            .map(|a| a.join(".venv")),
+    );
     if let Ok(exe) = std::env::current_exe() {
         candidates.extend(exe.ancestors().skip(1).map(|a| a.join(".venv")));
     }
@@ -105,7 +113,11 @@ fn linked_python_version() -> String {
     // SAFETY: Py_GetVersion returns a static NUL-terminated string and may be called before
     // the interpreter is initialised.
     let v = unsafe { CStr::from_ptr(ffi::Py_GetVersion()) };
-    v.to_string_lossy().split_whitespace().next().unwrap_or("").to_string()
+    v.to_string_lossy()
+        .split_whitespace()
+        .next()
+        .unwrap_or("")
+        .to_string()
 }
 
 fn minor(v: &str) -> String {
@@ -121,7 +133,10 @@ fn setup() -> Result<PythonInfo, BackendError> {
     })?;
     let exe = venv.join("bin").join("python3");
     if !has_venv(&venv) || !exe.exists() {
-        return Err(missing(format!("a Python venv at {} (no pyvenv.cfg or bin/python3)", venv.display())));
+        return Err(missing(format!(
+            "a Python venv at {} (no pyvenv.cfg or bin/python3)",
+            venv.display()
+        )));
     }
     let cfg = std::fs::read_to_string(venv.join("pyvenv.cfg")).unwrap_or_default();
     let venv_version = cfg
@@ -146,28 +161,47 @@ fn setup() -> Result<PythonInfo, BackendError> {
     Python::attach(|py| import_modules(py, &venv, started_here))
 }
 
-fn import_modules(py: Python<'_>, venv: &Path, started_here: bool) -> Result<PythonInfo, BackendError> {
-    let py_err = |e: PyErr| BackendError::Engine { backend: BACKEND.into(), message: format!("Python start-up: {e}") };
+fn import_modules(
+    py: Python<'_>,
+    venv: &Path,
+    started_here: bool,
+) -> Result<PythonInfo, BackendError> {
+    let py_err = |e: PyErr| BackendError::Engine {
+        backend: BACKEND.into(),
+        message: format!("Python start-up: {e}"),
+    };
     if !started_here {
         // Someone else started the interpreter: put the venv's site-packages first.
         let code = format!(
             "import sys, site\nsp = {:?} + '/lib/python%d.%d/site-packages' % sys.version_info[:2]\nif sp not in sys.path:\n    sys.path.insert(0, sp)\nsite.addsitedir(sp)\n",
             venv.display().to_string()
         );
-        let code = CString::new(code).map_err(|e| missing(format!("a venv path without NUL bytes ({e})")))?;
+        let code = CString::new(code)
+            .map_err(|e| missing(format!("a venv path without NUL bytes ({e})")))?;
         py.run(&code, None, None).map_err(py_err)?;
     }
     let sys = py.import("sys").map_err(py_err)?;
-    let attr = |name: &str| -> String { sys.getattr(name).and_then(|v| v.str()).map(|s| s.to_string()).unwrap_or_default() };
+    let attr = |name: &str| -> String {
+        sys.getattr(name)
+            .and_then(|v| v.str())
+            .map(|s| s.to_string())
+            .unwrap_or_default()
+    };
     let import = |m: &str| {
-        with_c_stdout_on_stderr(|| py.import(m))
-            .map_err(|e| missing(format!("the Python package `{m}` in the venv {} ({e})", venv.display())))
+        with_c_stdout_on_stderr(|| py.import(m)).map_err(|e| {
+            missing(format!(
+                "the Python package `{m}` in the venv {} ({e})",
+                venv.display()
+            ))
+        })
     };
     let numpy = import("numpy")?;
     import("pybullet")?;
     let metadata = py.import("importlib.metadata").map_err(py_err)?;
-    let pybullet_version: String =
-        metadata.call_method1("version", ("pybullet",)).and_then(|v| v.extract()).map_err(py_err)?;
+    let pybullet_version: String = metadata
+        .call_method1("version", ("pybullet",))
+        .and_then(|v| v.extract())
+        .map_err(py_err)?;
     if pybullet_version != PYBULLET_VERSION {
         return Err(BackendError::VersionMismatch {
             backend: BACKEND.into(),
@@ -180,9 +214,16 @@ fn import_modules(py: Python<'_>, venv: &Path, started_here: bool) -> Result<Pyt
         venv: venv.to_path_buf(),
         sys_prefix: attr("prefix"),
         sys_executable: attr("executable"),
-        python_version: attr("version").split_whitespace().next().unwrap_or("").to_string(),
+        python_version: attr("version")
+            .split_whitespace()
+            .next()
+            .unwrap_or("")
+            .to_string(),
         pybullet_version,
-        numpy_version: numpy.getattr("__version__").and_then(|v| v.extract()).unwrap_or_default(),
+        numpy_version: numpy
+            .getattr("__version__")
+            .and_then(|v| v.extract())
+            .unwrap_or_default(),
         started_here,
     })
 }
@@ -201,10 +242,14 @@ fn start_interpreter(exe: &Path) -> Result<(), BackendError> {
         let mut config = config.assume_init();
         config.install_signal_handlers = 0;
         config.parse_argv = 0;
-        let status = ffi::PyConfig_SetBytesString(&mut config, &mut config.executable, exe_c.as_ptr());
+        let status =
+            ffi::PyConfig_SetBytesString(&mut config, &mut config.executable, exe_c.as_ptr());
         if ffi::PyStatus_Exception(status) != 0 {
             ffi::PyConfig_Clear(&mut config);
-            return Err(missing(format!("a usable Python executable at {} (PyConfig rejected it)", exe.display())));
+            return Err(missing(format!(
+                "a usable Python executable at {} (PyConfig rejected it)",
+                exe.display()
+            )));
         }
         let status = ffi::Py_InitializeFromConfig(&config);
         ffi::PyConfig_Clear(&mut config);
@@ -212,9 +257,14 @@ fn start_interpreter(exe: &Path) -> Result<(), BackendError> {
             let msg = if status.err_msg.is_null() {
                 "unknown error".to_string()
             } else {
-                CStr::from_ptr(status.err_msg).to_string_lossy().into_owned()
+                CStr::from_ptr(status.err_msg)
+                    .to_string_lossy()
+                    .into_owned()
             };
-            return Err(missing(format!("a working CPython for {} (Py_InitializeFromConfig: {msg})", exe.display())));
+            return Err(missing(format!(
+                "a working CPython for {} (Py_InitializeFromConfig: {msg})",
+                exe.display()
+            )));
         }
         ffi::PyEval_SaveThread();
     }

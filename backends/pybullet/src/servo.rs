@@ -26,7 +26,7 @@
 //!   armature.
 //!
 //! `examples/servo-compare.rs` measures the three against MuJoCo 3.17 itself; the numbers are in
-//! the crate's README section of the report and in the crate docs ([`crate`]).
+//! the [crate docs](crate#servo-mode-measured).
 
 use rat_core::model::{JointModel, RobotModel};
 use rat_core::nalgebra::{Rotation3, Vector3};
@@ -54,7 +54,11 @@ impl ServoMode {
     }
 
     /// Every mode.
-    pub const ALL: [ServoMode; 3] = [ServoMode::Emulated, ServoMode::ImplicitPd, ServoMode::ExplicitTorque];
+    pub const ALL: [ServoMode; 3] = [
+        ServoMode::Emulated,
+        ServoMode::ImplicitPd,
+        ServoMode::ExplicitTorque,
+    ];
 }
 
 impl std::str::FromStr for ServoMode {
@@ -63,7 +67,9 @@ impl std::str::FromStr for ServoMode {
         ServoMode::ALL
             .into_iter()
             .find(|m| m.name() == s)
-            .ok_or_else(|| format!("unknown servo mode `{s}`; use emulated, implicit_pd or explicit_torque"))
+            .ok_or_else(|| {
+                format!("unknown servo mode `{s}`; use emulated, implicit_pd or explicit_torque")
+            })
     }
 }
 
@@ -126,7 +132,10 @@ impl JointServo {
         } else {
             (i * qdot + dt * clamped) / (i + dt * self.damping)
         };
-        ServoCommand { velocity, torque: clamped }
+        ServoCommand {
+            velocity,
+            torque: clamped,
+        }
     }
 
     /// Bullet `POSITION_CONTROL` gains `(positionGain, velocityGain)` of the implicit PD with
@@ -141,7 +150,8 @@ impl JointServo {
     /// The explicit law `clamp(kp e - kd qdot) - c qdot` (N m) for [`ServoMode::ExplicitTorque`];
     /// returns `(applied torque, actuator torque)`.
     pub fn explicit_torque(&self, target: f64, q: f64, qdot: f64) -> (f64, f64) {
-        let tau = (self.kp * (target - q) - self.kd * qdot).clamp(-self.torque_limit, self.torque_limit);
+        let tau =
+            (self.kp * (target - q) - self.kd * qdot).clamp(-self.torque_limit, self.torque_limit);
         (tau - self.damping * qdot, tau)
     }
 }
@@ -161,7 +171,14 @@ pub fn subtree_inertia_about_axis(model: &RobotModel, child: usize) -> f64 {
         let com = p + r * body.com - origin;
         let iyy = (r.matrix() * body.inertia * r.matrix().transpose())[(1, 1)];
         total += iyy + body.mass_kg * (com.x * com.x + com.z * com.z);
-        stack.extend(model.bodies.iter().enumerate().filter(|(_, c)| c.parent == Some(b)).map(|(k, _)| k));
+        stack.extend(
+            model
+                .bodies
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.parent == Some(b))
+                .map(|(k, _)| k),
+        );
     }
     total
 }
@@ -172,7 +189,14 @@ mod tests {
     use rat_core::spec::RobotSpec;
 
     fn servo() -> JointServo {
-        JointServo { kp: 300.0, kd: 0.3, damping: 0.01, torque_limit: 0.4, armature: 3e-4, link_inertia: 2e-6 }
+        JointServo {
+            kp: 300.0,
+            kd: 0.3,
+            damping: 0.01,
+            torque_limit: 0.4,
+            armature: 3e-4,
+            link_inertia: 2e-6,
+        }
     }
 
     #[test]

@@ -21,8 +21,8 @@
 use std::fs::File;
 use std::io::Write;
 use std::os::fd::FromRawFd;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 static CLAIMED: AtomicBool = AtomicBool::new(false);
 
@@ -31,7 +31,10 @@ struct Redirect {
     saved_fd: i32,
 }
 
-static REDIRECT: Mutex<Redirect> = Mutex::new(Redirect { depth: 0, saved_fd: -1 });
+static REDIRECT: Mutex<Redirect> = Mutex::new(Redirect {
+    depth: 0,
+    saved_fd: -1,
+});
 
 fn flush_all() {
     let _ = std::io::stdout().flush();

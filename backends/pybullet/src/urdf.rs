@@ -46,7 +46,11 @@ fn num(x: f64) -> String {
         return "0".into();
     }
     let rounded: f64 = format!("{x:.11e}").parse().unwrap_or(x);
-    if rounded == 0.0 { "0".into() } else { format!("{rounded}") }
+    if rounded == 0.0 {
+        "0".into()
+    } else {
+        format!("{rounded}")
+    }
 }
 
 fn vec3(v: &Vector3<f64>) -> String {
@@ -74,7 +78,11 @@ pub fn principal_frame(inertia: &Matrix3<f64>) -> (Vector3<f64>, UnitQuaternion<
         } else {
             // The root of tan(2 phi) = 2 Ixz / (Izz - Ixx) in (-pi/4, pi/4]: the smallest rotation.
             let d = i[(2, 2)] - i[(0, 0)];
-            let phi = if d.abs() <= 1e-15 * scale { std::f64::consts::FRAC_PI_4.copysign(i[(0, 2)]) } else { 0.5 * (2.0 * i[(0, 2)] / d).atan() };
+            let phi = if d.abs() <= 1e-15 * scale {
+                std::f64::consts::FRAC_PI_4.copysign(i[(0, 2)])
+            } else {
+                0.5 * (2.0 * i[(0, 2)] / d).atan()
+            };
             Rotation3::from_axis_angle(&Vector3::y_axis(), phi)
         }
     } else {
@@ -85,7 +93,10 @@ pub fn principal_frame(inertia: &Matrix3<f64>) -> (Vector3<f64>, UnitQuaternion<
             let (best, _) = (0..3)
                 .filter(|c| !used[*c])
                 .map(|c| (c, eig.eigenvectors[(k, c)].abs()))
-                .fold((usize::MAX, -1.0), |acc, x| if x.1 > acc.1 { x } else { acc });
+                .fold(
+                    (usize::MAX, -1.0),
+                    |acc, x| if x.1 > acc.1 { x } else { acc },
+                );
             used[best] = true;
             let mut col = eig.eigenvectors.column(best).into_owned();
             if col[k] < 0.0 {
@@ -100,25 +111,49 @@ pub fn principal_frame(inertia: &Matrix3<f64>) -> (Vector3<f64>, UnitQuaternion<
         Rotation3::from_matrix(&m)
     };
     let d = rot.matrix().transpose() * i * rot.matrix();
-    (Vector3::new(d[(0, 0)], d[(1, 1)], d[(2, 2)]), UnitQuaternion::from_rotation_matrix(&rot))
+    (
+        Vector3::new(d[(0, 0)], d[(1, 1)], d[(2, 2)]),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    )
 }
 
 fn geometry(shape: &GeomShape) -> String {
     match *shape {
-        GeomShape::Box { half_extents } => format!("<box size=\"{}\"/>", vec3(&(half_extents * 2.0))),
+        GeomShape::Box { half_extents } => {
+            format!("<box size=\"{}\"/>", vec3(&(half_extents * 2.0)))
+        }
         GeomShape::Sphere { radius } => format!("<sphere radius=\"{}\"/>", num(radius)),
-        GeomShape::Capsule { radius, half_length } => {
-            format!("<capsule radius=\"{}\" length=\"{}\"/>", num(radius), num(2.0 * half_length))
+        GeomShape::Capsule {
+            radius,
+            half_length,
+        } => {
+            format!(
+                "<capsule radius=\"{}\" length=\"{}\"/>",
+                num(radius),
+                num(2.0 * half_length)
+            )
         }
     }
 }
 
 fn write_geom(out: &mut String, g: &GeomModel, collision: bool) {
-    let origin = format!("<origin xyz=\"{}\" rpy=\"{}\"/>", vec3(&g.position), rpy(&g.rotation));
+    let origin = format!(
+        "<origin xyz=\"{}\" rpy=\"{}\"/>",
+        vec3(&g.position),
+        rpy(&g.rotation)
+    );
     let geom = geometry(&g.shape);
-    let _ = writeln!(out, "    <visual name=\"{}\">\n      {origin}\n      <geometry>{geom}</geometry>\n    </visual>", g.name);
+    let _ = writeln!(
+        out,
+        "    <visual name=\"{}\">\n      {origin}\n      <geometry>{geom}</geometry>\n    </visual>",
+        g.name
+    );
     if collision {
-        let _ = writeln!(out, "    <collision name=\"{}\">\n      {origin}\n      <geometry>{geom}</geometry>\n    </collision>", g.name);
+        let _ = writeln!(
+            out,
+            "    <collision name=\"{}\">\n      {origin}\n      <geometry>{geom}</geometry>\n    </collision>",
+            g.name
+        );
     }
 }
 
@@ -163,7 +198,12 @@ pub fn robot_urdf(model: &RobotModel) -> String {
             write_geom(&mut out, g, g.collide);
         }
         if let Some(g) = non_feet.iter().find(|g| g.collide) {
-            write_contact(&mut out, g.friction.sliding, g.friction.torsional, g.friction.rolling);
+            write_contact(
+                &mut out,
+                g.friction.sliding,
+                g.friction.torsional,
+                g.friction.rolling,
+            );
         }
         let _ = writeln!(out, "  </link>");
         if let (Some(parent), Some(j)) = (body.parent, body.joint) {
@@ -190,7 +230,12 @@ pub fn robot_urdf(model: &RobotModel) -> String {
                 "    <inertial>\n      <origin xyz=\"0 0 0\" rpy=\"0 0 0\"/>\n      <mass value=\"0\"/>\n      <inertia ixx=\"0\" ixy=\"0\" ixz=\"0\" iyy=\"0\" iyz=\"0\" izz=\"0\"/>\n    </inertial>"
             );
             write_geom(&mut out, g, g.collide);
-            write_contact(&mut out, g.friction.sliding, g.friction.torsional, g.friction.rolling);
+            write_contact(
+                &mut out,
+                g.friction.sliding,
+                g.friction.torsional,
+                g.friction.rolling,
+            );
             let _ = writeln!(out, "  </link>");
             let _ = writeln!(
                 out,
@@ -230,7 +275,13 @@ mod tests {
         for b in &model.bodies {
             let (_, q) = principal_frame(&b.inertia);
             let (r, p, y) = q.euler_angles();
-            assert!(r.abs() < 1e-12 && y.abs() < 1e-12 && p.abs() <= std::f64::consts::FRAC_PI_4 + 1e-12, "{}: {r} {p} {y}", b.name);
+            assert!(
+                r.abs() < 1e-12
+                    && y.abs() < 1e-12
+                    && p.abs() <= std::f64::consts::FRAC_PI_4 + 1e-12,
+                "{}: {r} {p} {y}",
+                b.name
+            );
         }
     }
 
@@ -251,7 +302,10 @@ mod tests {
         assert_eq!(text.matches("type=\"fixed\"").count(), 4);
         assert_eq!(text.matches("<collision").count(), 5 + 4 * 3);
         for j in &model.joints {
-            assert_eq!(text.matches(&format!("<joint name=\"{}\"", j.name)).count(), 1);
+            assert_eq!(
+                text.matches(&format!("<joint name=\"{}\"", j.name)).count(),
+                1
+            );
         }
     }
 }

@@ -40,7 +40,9 @@
 //! k`, IMU position, 8 joint angles, velocities, torques) and two bytes (contacts known, contact
 //! bits): 306 bytes, so a step is one round trip of 80 bytes out and 311 back.
 
-use crate::backend::{ConstraintSolver, ContactCompliance, PyBulletBackend, PyBulletOptions, PyBulletSnapshot};
+use crate::backend::{
+    ConstraintSolver, ContactCompliance, PyBulletBackend, PyBulletOptions, PyBulletSnapshot,
+};
 use crate::python::BACKEND;
 use crate::servo::ServoMode;
 use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
@@ -92,12 +94,18 @@ pub fn worker_executable() -> Result<PathBuf, BackendError> {
     if let Some(p) = std::env::var_os(WORKER_ENV).filter(|v| !v.is_empty()) {
         return Ok(PathBuf::from(p));
     }
-    let exe = std::env::current_exe().map_err(|e| BackendError::Engine { backend: BACKEND.into(), message: format!("current_exe: {e}") })?;
+    let exe = std::env::current_exe().map_err(|e| BackendError::Engine {
+        backend: BACKEND.into(),
+        message: format!("current_exe: {e}"),
+    })?;
     if HOSTS_WORKERS.load(Ordering::SeqCst) {
         return Ok(exe);
     }
     let dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
-    for d in [Some(dir.clone()), dir.parent().map(Path::to_path_buf)].into_iter().flatten() {
+    for d in [Some(dir.clone()), dir.parent().map(Path::to_path_buf)]
+        .into_iter()
+        .flatten()
+    {
         let candidate = d.join(WORKER_BIN);
         if candidate.is_file() {
             return Ok(candidate);
@@ -147,7 +155,10 @@ impl Out {
         match f.foot_contacts {
             Some(c) => {
                 self.u8(1);
-                self.u8(c.iter().enumerate().fold(0u8, |m, (i, b)| m | (u8::from(*b) << i)));
+                self.u8(c
+                    .iter()
+                    .enumerate()
+                    .fold(0u8, |m, (i, b)| m | (u8::from(*b) << i)));
             }
             None => {
                 self.u8(0);
@@ -157,7 +168,11 @@ impl Out {
     }
     fn error(&mut self, e: &BackendError) {
         match e {
-            BackendError::Diverged { backend, sim_time_s, reason } => {
+            BackendError::Diverged {
+                backend,
+                sim_time_s,
+                reason,
+            } => {
                 self.u8(0);
                 self.str(backend);
                 self.f64(*sim_time_s);
@@ -170,7 +185,11 @@ impl Out {
                         self.u8(1);
                         self.str(message);
                     }
-                    DivergenceReason::OutOfBounds { quantity, value, limit } => {
+                    DivergenceReason::OutOfBounds {
+                        quantity,
+                        value,
+                        limit,
+                    } => {
                         self.u8(2);
                         self.str(quantity);
                         self.f64(*value);
@@ -178,13 +197,22 @@ impl Out {
                     }
                 }
             }
-            BackendError::MissingDependency { backend, what, install } => {
+            BackendError::MissingDependency {
+                backend,
+                what,
+                install,
+            } => {
                 self.u8(1);
                 self.str(backend);
                 self.str(what);
                 self.str(install);
             }
-            BackendError::VersionMismatch { backend, expected, found, install } => {
+            BackendError::VersionMismatch {
+                backend,
+                expected,
+                found,
+                install,
+            } => {
                 self.u8(2);
                 self.str(backend);
                 self.str(expected);
@@ -217,7 +245,10 @@ type Decode<T> = Result<T, String>;
 impl In<'_> {
     fn take(&mut self, n: usize) -> Decode<&[u8]> {
         if self.0.len() < n {
-            return Err(format!("truncated message: need {n} more bytes, have {}", self.0.len()));
+            return Err(format!(
+                "truncated message: need {n} more bytes, have {}",
+                self.0.len()
+            ));
         }
         let (a, b) = self.0.split_at(n);
         self.0 = b;
@@ -276,17 +307,47 @@ impl In<'_> {
                 let backend = self.str()?;
                 let sim_time_s = self.f64()?;
                 let reason = match self.u8()? {
-                    0 => DivergenceReason::NonFinite { quantity: self.str()? },
-                    1 => DivergenceReason::EngineWarning { message: self.str()? },
-                    _ => DivergenceReason::OutOfBounds { quantity: self.str()?, value: self.f64()?, limit: self.f64()? },
+                    0 => DivergenceReason::NonFinite {
+                        quantity: self.str()?,
+                    },
+                    1 => DivergenceReason::EngineWarning {
+                        message: self.str()?,
+                    },
+                    _ => DivergenceReason::OutOfBounds {
+                        quantity: self.str()?,
+                        value: self.f64()?,
+                        limit: self.f64()?,
+                    },
                 };
-                BackendError::Diverged { backend, sim_time_s, reason }
+                BackendError::Diverged {
+                    backend,
+                    sim_time_s,
+                    reason,
+                }
             }
-            1 => BackendError::MissingDependency { backend: self.str()?, what: self.str()?, install: self.str()? },
-            2 => BackendError::VersionMismatch { backend: self.str()?, expected: self.str()?, found: self.str()?, install: self.str()? },
-            3 => BackendError::Build { backend: self.str()?, message: self.str()? },
-            4 => BackendError::Engine { backend: self.str()?, message: self.str()? },
-            _ => BackendError::Snapshot { backend: self.str()?, message: self.str()? },
+            1 => BackendError::MissingDependency {
+                backend: self.str()?,
+                what: self.str()?,
+                install: self.str()?,
+            },
+            2 => BackendError::VersionMismatch {
+                backend: self.str()?,
+                expected: self.str()?,
+                found: self.str()?,
+                install: self.str()?,
+            },
+            3 => BackendError::Build {
+                backend: self.str()?,
+                message: self.str()?,
+            },
+            4 => BackendError::Engine {
+                backend: self.str()?,
+                message: self.str()?,
+            },
+            _ => BackendError::Snapshot {
+                backend: self.str()?,
+                message: self.str()?,
+            },
         })
     }
 }
@@ -329,7 +390,10 @@ fn servo_from(code: u8) -> Decode<ServoMode> {
 // -------------------------------------------------------------------------------------- server
 
 fn protocol_error(message: String) -> BackendError {
-    BackendError::Engine { backend: BACKEND.into(), message: format!("worker protocol: {message}") }
+    BackendError::Engine {
+        backend: BACKEND.into(),
+        message: format!("worker protocol: {message}"),
+    }
 }
 
 /// The worker's main loop on stdin/stdout; returns the process exit code (0 after `QUIT` or when
@@ -361,7 +425,8 @@ pub fn serve() -> i32 {
                 snapshots.remove(&input.u32().map_err(protocol_error)?);
             }
             if op == OP_INIT {
-                let mode = servo_from(input.u8().map_err(protocol_error)?).map_err(protocol_error)?;
+                let mode =
+                    servo_from(input.u8().map_err(protocol_error)?).map_err(protocol_error)?;
                 let iterations = input.u32().map_err(protocol_error)?;
                 let constraint_solver = match input.u8().map_err(protocol_error)? {
                     0 => ConstraintSolver::SequentialImpulse,
@@ -369,13 +434,30 @@ pub fn serve() -> i32 {
                 };
                 let compliance = match input.u8().map_err(protocol_error)? {
                     0 => None,
-                    _ => Some(ContactCompliance { stiffness_n_per_m: input.f64().map_err(protocol_error)?, damping_ns_per_m: input.f64().map_err(protocol_error)? }),
+                    _ => Some(ContactCompliance {
+                        stiffness_n_per_m: input.f64().map_err(protocol_error)?,
+                        damping_ns_per_m: input.f64().map_err(protocol_error)?,
+                    }),
                 };
                 let robot = input.str().map_err(protocol_error)?;
                 let terrain = input.str().map_err(protocol_error)?;
-                let bad = |e: rat_core::error::SpecError| BackendError::Build { backend: BACKEND.into(), message: e.to_string() };
-                let scene = Scene { robot: RobotSpec::from_toml_str(&robot, "<worker>").map_err(bad)?, terrain: TerrainSpec::from_toml_str(&terrain, "<worker>").map_err(bad)? };
-                let b = PyBulletBackend::with_options(&scene, PyBulletOptions { servo: mode, contact_compliance: compliance, constraint_solver, solver_iterations: iterations })?;
+                let bad = |e: rat_core::error::SpecError| BackendError::Build {
+                    backend: BACKEND.into(),
+                    message: e.to_string(),
+                };
+                let scene = Scene {
+                    robot: RobotSpec::from_toml_str(&robot, "<worker>").map_err(bad)?,
+                    terrain: TerrainSpec::from_toml_str(&terrain, "<worker>").map_err(bad)?,
+                };
+                let b = PyBulletBackend::with_options(
+                    &scene,
+                    PyBulletOptions {
+                        servo: mode,
+                        contact_compliance: compliance,
+                        constraint_solver,
+                        solver_iterations: iterations,
+                    },
+                )?;
                 reply.f64(b.timestep());
                 backend = Some(b);
                 return Ok(());
@@ -383,13 +465,17 @@ pub fn serve() -> i32 {
             if op == OP_QUIT {
                 return Ok(());
             }
-            let b = backend.as_mut().ok_or_else(|| protocol_error("request before INIT".into()))?;
+            let b = backend
+                .as_mut()
+                .ok_or_else(|| protocol_error("request before INIT".into()))?;
             match op {
                 OP_RESET => {
                     let v = input.f64s::<23>().map_err(protocol_error)?;
                     let initial = InitialState {
                         body_position_m: Vector3::new(v[0], v[1], v[2]),
-                        body_orientation: UnitQuaternion::new_unchecked(Quaternion::new(v[3], v[4], v[5], v[6])),
+                        body_orientation: UnitQuaternion::new_unchecked(Quaternion::new(
+                            v[3], v[4], v[5], v[6],
+                        )),
                         joint_angles: std::array::from_fn(|j| v[7 + j]),
                         joint_targets: std::array::from_fn(|j| v[15 + j]),
                     };
@@ -412,7 +498,10 @@ pub fn serve() -> i32 {
                 }
                 OP_RESTORE => {
                     let h = input.u32().map_err(protocol_error)?;
-                    let s = snapshots.get(&h).ok_or_else(|| BackendError::Snapshot { backend: BACKEND.into(), message: format!("unknown worker snapshot {h}") })?;
+                    let s = snapshots.get(&h).ok_or_else(|| BackendError::Snapshot {
+                        backend: BACKEND.into(),
+                        message: format!("unknown worker snapshot {h}"),
+                    })?;
                     b.restore(s)?;
                     reply.frame(&b.sensors()?);
                 }
@@ -481,7 +570,10 @@ pub struct PyBulletWorker {
 
 impl std::fmt::Debug for PyBulletWorker {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("PyBulletWorker").field("pid", &self.child.id()).field("dt", &self.dt).finish_non_exhaustive()
+        f.debug_struct("PyBulletWorker")
+            .field("pid", &self.child.id())
+            .field("dt", &self.dt)
+            .finish_non_exhaustive()
     }
 }
 
@@ -500,7 +592,10 @@ impl PyBulletWorker {
     ///
     /// # Errors
     /// As [`new`](Self::new).
-    pub fn with_options(scene: &Scene, options: PyBulletOptions) -> Result<PyBulletWorker, BackendError> {
+    pub fn with_options(
+        scene: &Scene,
+        options: PyBulletOptions,
+    ) -> Result<PyBulletWorker, BackendError> {
         Self::spawn(&worker_executable()?, scene, options)
     }
 
@@ -509,17 +604,27 @@ impl PyBulletWorker {
     /// # Errors
     /// [`BackendError::Engine`] when the process cannot be started or breaks the protocol; what
     /// the worker's [`PyBulletBackend::with_options`] returns.
-    pub fn spawn(exe: &Path, scene: &Scene, options: PyBulletOptions) -> Result<PyBulletWorker, BackendError> {
+    pub fn spawn(
+        exe: &Path,
+        scene: &Scene,
+        options: PyBulletOptions,
+    ) -> Result<PyBulletWorker, BackendError> {
         let mut child = Command::new(exe)
             .arg(WORKER_ARG)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
-            .map_err(|e| BackendError::Engine { backend: BACKEND.into(), message: format!("cannot start the worker {}: {e}", exe.display()) })?;
+            .map_err(|e| BackendError::Engine {
+                backend: BACKEND.into(),
+                message: format!("cannot start the worker {}: {e}", exe.display()),
+            })?;
         let (Some(stdin), Some(stdout)) = (child.stdin.take(), child.stdout.take()) else {
             let _ = child.kill();
-            return Err(BackendError::Engine { backend: BACKEND.into(), message: "worker pipes missing".into() });
+            return Err(BackendError::Engine {
+                backend: BACKEND.into(),
+                message: "worker pipes missing".into(),
+            });
         };
         let mut w = PyBulletWorker {
             uid: NEXT_UID.fetch_add(1, Ordering::Relaxed),
@@ -536,7 +641,9 @@ impl PyBulletWorker {
         w.begin();
         w.request.u8(servo_code(options.servo));
         w.request.u32(options.solver_iterations);
-        w.request.u8(u8::from(options.constraint_solver == ConstraintSolver::Dantzig));
+        w.request.u8(u8::from(
+            options.constraint_solver == ConstraintSolver::Dantzig,
+        ));
         match options.contact_compliance {
             None => w.request.u8(0),
             Some(c) => {
@@ -570,7 +677,10 @@ impl PyBulletWorker {
     }
 
     fn call(&mut self, op: u8) -> Result<(), BackendError> {
-        let dead = |e: std::io::Error| BackendError::Engine { backend: BACKEND.into(), message: format!("the worker process is gone ({e})") };
+        let dead = |e: std::io::Error| BackendError::Engine {
+            backend: BACKEND.into(),
+            message: format!("the worker process is gone ({e})"),
+        };
         write_frame(&mut self.writer, op, &self.request.0).map_err(dead)?;
         let status = read_frame(&mut self.reader, &mut self.reply).map_err(dead)?;
         if status == 0 {
@@ -641,12 +751,21 @@ impl PhysicsBackend for PyBulletWorker {
         self.begin();
         self.call(OP_SNAPSHOT)?;
         let id = In(&self.reply).u32().map_err(protocol_error)?;
-        Ok(PyBulletWorkerSnapshot { owner: self.uid, handle: Arc::new(WorkerHandle { id, graveyard: self.graveyard.clone() }) })
+        Ok(PyBulletWorkerSnapshot {
+            owner: self.uid,
+            handle: Arc::new(WorkerHandle {
+                id,
+                graveyard: self.graveyard.clone(),
+            }),
+        })
     }
 
     fn restore(&mut self, snapshot: &PyBulletWorkerSnapshot) -> Result<(), BackendError> {
         if snapshot.owner != self.uid {
-            return Err(BackendError::Snapshot { backend: BACKEND.into(), message: "the snapshot belongs to another PyBulletWorker".into() });
+            return Err(BackendError::Snapshot {
+                backend: BACKEND.into(),
+                message: "the snapshot belongs to another PyBulletWorker".into(),
+            });
         }
         self.begin();
         self.request.u32(snapshot.handle.id);
@@ -676,13 +795,45 @@ mod tests {
         assert_eq!(o.0.len(), 306);
         assert_eq!(In(&o.0).frame().unwrap(), f);
         let errors = [
-            BackendError::Diverged { backend: "pybullet".into(), sim_time_s: 2.0, reason: DivergenceReason::OutOfBounds { quantity: "x".into(), value: 3.0, limit: 1.0 } },
-            BackendError::Diverged { backend: "pybullet".into(), sim_time_s: 2.0, reason: DivergenceReason::NonFinite { quantity: "q".into() } },
-            BackendError::MissingDependency { backend: "pybullet".into(), what: "numpy".into(), install: "pip".into() },
-            BackendError::VersionMismatch { backend: "pybullet".into(), expected: "3.2.7".into(), found: "3.2.5".into(), install: "pip".into() },
-            BackendError::Build { backend: "pybullet".into(), message: "m".into() },
-            BackendError::Engine { backend: "pybullet".into(), message: "e".into() },
-            BackendError::Snapshot { backend: "pybullet".into(), message: "s".into() },
+            BackendError::Diverged {
+                backend: "pybullet".into(),
+                sim_time_s: 2.0,
+                reason: DivergenceReason::OutOfBounds {
+                    quantity: "x".into(),
+                    value: 3.0,
+                    limit: 1.0,
+                },
+            },
+            BackendError::Diverged {
+                backend: "pybullet".into(),
+                sim_time_s: 2.0,
+                reason: DivergenceReason::NonFinite {
+                    quantity: "q".into(),
+                },
+            },
+            BackendError::MissingDependency {
+                backend: "pybullet".into(),
+                what: "numpy".into(),
+                install: "pip".into(),
+            },
+            BackendError::VersionMismatch {
+                backend: "pybullet".into(),
+                expected: "3.2.7".into(),
+                found: "3.2.5".into(),
+                install: "pip".into(),
+            },
+            BackendError::Build {
+                backend: "pybullet".into(),
+                message: "m".into(),
+            },
+            BackendError::Engine {
+                backend: "pybullet".into(),
+                message: "e".into(),
+            },
+            BackendError::Snapshot {
+                backend: "pybullet".into(),
+                message: "s".into(),
+            },
         ];
         for e in errors {
             let mut o = Out::default();

@@ -1,6 +1,6 @@
 //! Bit-identical rollouts: the same seed twice, in fresh backends and in one backend reset twice.
 use rat_core::env::Env;
-use rat_core::rollout::{rollout, RolloutSummary};
+use rat_core::rollout::{RolloutSummary, rollout};
 use rat_core::spec::{EnvSpec, Scene};
 use rat_policies::OpenLoopTrot;
 use rat_pybullet::PyBulletBackend;
@@ -12,7 +12,15 @@ fn spec(rl_steps: u32) -> EnvSpec {
 }
 
 fn bits(s: &RolloutSummary) -> Vec<u64> {
-    s.trajectory.iter().flat_map(|p| p.iter().map(|v| v.to_bits())).chain([s.distance_m.to_bits(), s.episode_return.to_bits(), s.mechanical_energy_j.to_bits()]).collect()
+    s.trajectory
+        .iter()
+        .flat_map(|p| p.iter().map(|v| v.to_bits()))
+        .chain([
+            s.distance_m.to_bits(),
+            s.episode_return.to_bits(),
+            s.mechanical_energy_j.to_bits(),
+        ])
+        .collect()
 }
 
 #[test]
@@ -24,7 +32,11 @@ fn same_seed_gives_bit_identical_rollouts() {
     };
     let (a, b) = (run(), run());
     assert_eq!(a.rl_steps, 30);
-    assert!(a.distance_m.abs() > 1e-3, "the robot moved: {}", a.distance_m);
+    assert!(
+        a.distance_m.abs() > 1e-3,
+        "the robot moved: {}",
+        a.distance_m
+    );
     assert_eq!(bits(&a), bits(&b), "{a:?}\n{b:?}");
 }
 

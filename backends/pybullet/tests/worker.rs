@@ -16,7 +16,11 @@ fn trajectory<B: PhysicsBackend>(backend: B, scene: &Scene, rl_steps: u32) -> Ve
     spec.episode.max_rl_steps = rl_steps;
     let mut env = Env::new(backend, scene, &spec).unwrap();
     let s = rollout(&mut env, &mut OpenLoopTrot::default(), 0, None).unwrap();
-    s.trajectory.iter().flat_map(|p| p.iter().map(|v| v.to_bits())).chain([s.episode_return.to_bits(), s.mechanical_energy_j.to_bits()]).collect()
+    s.trajectory
+        .iter()
+        .flat_map(|p| p.iter().map(|v| v.to_bits()))
+        .chain([s.episode_return.to_bits(), s.mechanical_energy_j.to_bits()])
+        .collect()
 }
 
 #[test]
@@ -66,13 +70,24 @@ fn worker_errors_come_back_typed() {
     assert!(matches!(e, BackendError::Build { .. }), "{e}");
     let e = PyBulletBackend::new(&scene).unwrap_err();
     assert!(matches!(e, BackendError::Build { .. }), "{e}");
-    let bad = PyBulletOptions { solver_iterations: 0, ..Default::default() };
-    assert!(matches!(PyBulletWorker::with_options(&Scene::shipped("flat").unwrap(), bad), Err(BackendError::Build { .. })));
+    let bad = PyBulletOptions {
+        solver_iterations: 0,
+        ..Default::default()
+    };
+    assert!(matches!(
+        PyBulletWorker::with_options(&Scene::shipped("flat").unwrap(), bad),
+        Err(BackendError::Build { .. })
+    ));
 }
 
 #[test]
 fn a_missing_worker_executable_is_a_typed_error() {
-    let e = PyBulletWorker::spawn(Path::new("/nonexistent/rat-pybullet-worker"), &Scene::shipped("flat").unwrap(), PyBulletOptions::default()).unwrap_err();
+    let e = PyBulletWorker::spawn(
+        Path::new("/nonexistent/rat-pybullet-worker"),
+        &Scene::shipped("flat").unwrap(),
+        PyBulletOptions::default(),
+    )
+    .unwrap_err();
     assert!(matches!(e, BackendError::Engine { .. }), "{e}");
 }
 
