@@ -3,7 +3,7 @@
 //! that both see the same machine load, on a standing robot (flat terrain).
 //!
 //! ```sh
-//! cargo run --release -p rat-pybullet --example layer-cost -- [steps per round] [rounds]
+//! cargo run --release -p rat-pybullet --example layer-cost -- [steps per round] [rounds] [iterations] [floating]
 //! ```
 //!
 //! - `bare`: `stepSimulation` only (Rust `raw_step` against `for _ in range(n): step(cid)`);
@@ -15,8 +15,9 @@
 //! Times are the thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`, Python's `time.thread_time`), so
 //! other processes on a loaded machine do not enter. Prints each round, the best and the median
 //! round of each (µs per step) and the layer's share `rust / python - 1`. The optional third
-//! argument sets Bullet's solver iterations (default 200): fewer iterations make the physics
-//! cheaper and the layer's share larger.
+//! argument sets Bullet's solver iterations (default 200); a fourth, `floating`, switches gravity
+//! off with the trunk 1 m up (no contacts): the physics is then nearly free and the layer's share
+//! as large as it can get.
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rat_core::backend::PhysicsBackend;
@@ -121,7 +122,22 @@ fn main() {
         .nth(3)
         .and_then(|s| s.parse().ok())
         .unwrap_or(200);
+    let floating = std::env::args().nth(4).is_some_and(|a| a == "floating");
     let mut env = standing("flat", iterations);
+    if floating {
+        // No gravity, trunk 1 m up: no contacts, so the step is nearly free and the layer's share
+        // is as large as it can get.
+        let mut init = env.initial_state(0);
+        init.body_position_m.z = 1.0;
+        env.backend_mut().reset(&init).unwrap();
+        env.backend()
+            .with_pybullet(|_py, p, cid| {
+                p.call_method1("setGravity", (0.0, 0.0, 0.0, cid))
+                    .map(|_| ())
+            })
+            .unwrap()
+            .unwrap();
+    }
     let init = env.initial_state(0);
     let snap = env.backend_mut().snapshot().unwrap();
     let mut all: Vec<[f64; 4]> = vec![];
@@ -166,7 +182,8 @@ fn main() {
     let best: [f64; 4] = std::array::from_fn(|k| stat(k, false));
     let med: [f64; 4] = std::array::from_fn(|k| stat(k, true));
     println!(
-        "median of {rounds} x {n} steps ({iterations} solver iterations): bare {:.2} µs (Rust) vs {:.2} µs (Python): layer {:+.2} %; full step {:.2} µs (Rust) vs {:.2} µs (Python): layer {:+.2} %",
+        "{}median of {rounds} x {n} steps ({iterations} solver iterations): bare {:.2} µs (Rust) vs {:.2} µs (Python): layer {:+.2} %; full step {:.2} µs (Rust) vs {:.2} µs (Python): layer {:+.2} %",
+        if floating { "floating robot, " } else { "" },
         med[0],
         med[1],
         (med[0] / med[1] - 1.0) * 100.0,
