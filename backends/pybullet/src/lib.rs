@@ -100,6 +100,18 @@
 //! friction speeds the trot up too (1.0 instead of 1.4: +30 %): feet that touch down early drag.
 //! The spec fixes neither contact compliance nor solver, so each engine keeps its own; the spec
 //! could carry a contact compliance every engine applies.
+//!
+//! The open-loop trot is sensitive: its heading drifts (the trunk ends 0.5 m sideways on flat)
+//! and small perturbations change the drift. Runs are bit-identical for the same settings, but the
+//! solver's fallback iterations move the figures (`examples/terrain-sweep.rs --iterations N`): flat
+//! 2.03 / 1.94 / 1.40 / 2.23 m and uphill 0.81 (falls) / 1.58 / 1.20 / 1.66 m at 100 / 200 / 300
+//! / 500 iterations; the obstacle courses are never passed. 200 is the default because it was the
+//! smallest count at which the sequential-impulse motors converged (measured before the pattern).
+//!
+//! With the lumped tail lowered to the ground (`position_m = [-0.175, 0, -0.059]`, the change the
+//! MuJoCo backend's branch proposes) Bullet trots faster on flat (2.73 m, 0.145 m/s) but falls on
+//! the slope at 0.78 m and passes logs and stairs: the tail then carries the trunk in Bullet's
+//! rigid contact (hind feet duty 33-39 % instead of 70-80 %).
 #![warn(missing_docs)]
 
 mod backend;
