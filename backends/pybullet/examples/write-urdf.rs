@@ -15,7 +15,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
-    std::fs::write(&path, robot_urdf(&model))?;
+    std::fs::write(&path, robot_urdf(&model)?)?;
     eprintln!("wrote {}", path.display());
     Ok(())
 }

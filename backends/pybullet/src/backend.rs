@@ -376,7 +376,7 @@ impl PyBulletBackend {
         }
 
         // The robot.
-        let text = urdf::robot_urdf(model);
+        let text = urdf::robot_urdf(model)?;
         let robot = client.load_urdf_text(py, &text, [0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0])?;
         let n: i32 = client
             .call_kw(py, "getNumJoints", (robot,), &kwargs!(py;)?)?
@@ -444,7 +444,13 @@ impl PyBulletBackend {
                 )?;
             }
         }
-        let servos: [JointServo; NUM_JOINTS] = std::array::from_fn(|j| JointServo::of(model, j));
+        let servos: Vec<JointServo> = (0..NUM_JOINTS)
+            .map(|j| {
+                JointServo::of(model, j)
+                    .ok_or_else(|| build_err(format!("the model has no servo joint {j}")))
+            })
+            .collect::<Result<_, _>>()?;
+        let servos: [JointServo; NUM_JOINTS] = std::array::from_fn(|j| servos[j]);
         let joints = PyTuple::new(py, &joint_ids).map_err(engine_err("joint tuple"))?;
         if options.servo == ServoMode::ExplicitTorque {
             for (j, &link) in joint_ids.iter().enumerate() {

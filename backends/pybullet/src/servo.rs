@@ -100,17 +100,18 @@ pub struct ServoCommand {
 }
 
 impl JointServo {
-    /// The servo of `joint` in `model` (joint index `j` of the crate-wide order).
-    pub fn of(model: &RobotModel, j: usize) -> JointServo {
-        let joint: &JointModel = &model.joints[j];
-        JointServo {
+    /// The servo of joint `j` (crate-wide order) in `model`; `None` when `model` has no such
+    /// joint or its tree is malformed (see [`subtree_inertia_about_axis`]).
+    pub fn of(model: &RobotModel, j: usize) -> Option<JointServo> {
+        let joint: &JointModel = model.joints.get(j)?;
+        Some(JointServo {
             kp: joint.kp,
             kd: joint.kd,
             damping: joint.damping,
             torque_limit: joint.torque_limit,
             armature: joint.armature,
-            link_inertia: subtree_inertia_about_axis(model, joint.child),
-        }
+            link_inertia: subtree_inertia_about_axis(model, joint.child)?,
+        })
     }
 
     /// The effective inertia the servo moves: armature plus link (kg m^2).
@@ -157,8 +158,15 @@ impl JointServo {
 }
 
 /// Inertia about the joint axis (`+y` through the child frame's origin) of the body `child` and
-/// everything below it, at zero joint angles (kg m^2).
-pub fn subtree_inertia_about_axis(model: &RobotModel, child: usize) -> f64 {
+/// everything below it, at zero joint angles (kg m^2); `None` when `child` is no body of `model`
+/// or the tree is malformed (a parent listed after its child, a joint index out of range).
+pub fn subtree_inertia_about_axis(model: &RobotModel, child: usize) -> Option<f64> {
+    let well_formed = model.bodies.iter().enumerate().all(|(i, b)| {
+        b.parent.is_none_or(|p| p < i) && b.joint.is_none_or(|j| j < rat_core::leg::NUM_JOINTS)
+    });
+    if child >= model.bodies.len() || !well_formed {
+        return None;
+    }
     let q0 = [0.0; rat_core::leg::NUM_JOINTS];
     let frames = model.body_frames(&q0);
     let origin = frames[child].0;
@@ -180,7 +188,7 @@ pub fn subtree_inertia_about_axis(model: &RobotModel, child: usize) -> f64 {
                 .map(|(k, _)| k),
         );
     }
-    total
+    Some(total)
 }
 
 #[cfg(test)]
@@ -202,9 +210,11 @@ mod tests {
     #[test]
     fn subtree_inertia_is_gram_scale_and_hip_exceeds_knee() {
         let model = RobotModel::compile(&RobotSpec::shipped()).unwrap();
+        assert!(JointServo::of(&model, 8).is_none());
+        assert!(subtree_inertia_about_axis(&model, 99).is_none());
         for leg in 0..4 {
-            let hip = JointServo::of(&model, 2 * leg).link_inertia;
-            let knee = JointServo::of(&model, 2 * leg + 1).link_inertia;
+            let hip = JointServo::of(&model, 2 * leg).unwrap().link_inertia;
+            let knee = JointServo::of(&model, 2 * leg + 1).unwrap().link_inertia;
             assert!(knee > 1e-7 && knee < 1e-5, "{knee}");
             assert!(hip > knee, "{hip} {knee}");
         }

@@ -25,6 +25,7 @@
 //! - Collision geoms are those the model marks as colliding (the servo blocks are visual only);
 //!   robot self-collision is off (pybullet's default without `URDF_USE_SELF_COLLISION`).
 
+use rat_core::error::BackendError;
 use rat_core::leg::Leg;
 use rat_core::model::{GeomModel, GeomShape, RobotModel};
 use rat_core::nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
@@ -181,8 +182,36 @@ fn write_contact(out: &mut String, sliding: f64, torsional: f64, rolling: f64) {
     );
 }
 
+/// Structural checks `robot_urdf` relies on (what [`RobotModel::compile`] guarantees).
+fn check_tree(model: &RobotModel) -> Result<(), String> {
+    if model.bodies.is_empty() || model.bodies[0].parent.is_some() {
+        return Err("the first body must be the free trunk".into());
+    }
+    for (i, b) in model.bodies.iter().enumerate() {
+        match (b.parent, b.joint) {
+            (None, None) if i == 0 => {}
+            (Some(p), Some(j)) if p < i && j < model.joints.len() => {}
+            _ => {
+                return Err(format!(
+                    "body {} ({i}) needs a parent listed before it and a valid joint",
+                    b.name
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The URDF text of `model` (deterministic: the same model gives the same bytes).
-pub fn robot_urdf(model: &RobotModel) -> String {
+///
+/// # Errors
+/// [`BackendError::Build`] when `model` is not a tree with the trunk first and every other body
+/// after its parent, joined by one of its joints (models from [`RobotModel::compile`] always are).
+pub fn robot_urdf(model: &RobotModel) -> Result<String, BackendError> {
+    check_tree(model).map_err(|message| BackendError::Build {
+        backend: crate::python::BACKEND.into(),
+        message,
+    })?;
     let mut out = String::new();
     let _ = writeln!(out, "<?xml version=\"1.0\"?>");
     let _ = writeln!(
@@ -245,7 +274,7 @@ pub fn robot_urdf(model: &RobotModel) -> String {
         }
     }
     let _ = writeln!(out, "</robot>");
-    out
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -294,9 +323,24 @@ mod tests {
     }
 
     #[test]
+    fn malformed_models_are_typed_errors() {
+        let mut model = RobotModel::compile(&RobotSpec::shipped()).unwrap();
+        model.bodies[2].parent = Some(7);
+        assert!(matches!(
+            robot_urdf(&model),
+            Err(BackendError::Build { .. })
+        ));
+        model.bodies.clear();
+        assert!(matches!(
+            robot_urdf(&model),
+            Err(BackendError::Build { .. })
+        ));
+    }
+
+    #[test]
     fn urdf_has_every_link_and_joint_once() {
         let model = RobotModel::compile(&RobotSpec::shipped()).unwrap();
-        let text = robot_urdf(&model);
+        let text = robot_urdf(&model).unwrap();
         assert_eq!(text.matches("<link ").count(), 13);
         assert_eq!(text.matches("type=\"revolute\"").count(), 8);
         assert_eq!(text.matches("type=\"fixed\"").count(), 4);

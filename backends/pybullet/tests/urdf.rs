@@ -15,7 +15,7 @@ fn checked_in_urdf_matches_the_spec() {
         .join(GENERATED_URDF_PATH);
     let on_disk =
         std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let generated = robot_urdf(&model());
+    let generated = robot_urdf(&model()).unwrap();
     if on_disk != generated {
         let line = on_disk
             .lines()
