@@ -9,3 +9,6 @@ pub use rat_core::nalgebra;
 /// The MuJoCo 3.17 backend (feature `mujoco`; run `scripts/setup-venv.sh` once).
 #[cfg(feature = "mujoco")]
 pub use rat_mujoco as mujoco;
+/// The PyBullet backend (feature `pybullet`).
+#[cfg(feature = "pybullet")]
+pub use rat_pybullet as pybullet;
