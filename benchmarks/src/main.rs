@@ -54,6 +54,9 @@ enum Command {
         /// RL steps per episode.
         #[arg(long, default_value_t = 200)]
         rl_steps: u64,
+        /// Episodes per backend and terrain; above 1, seeds 0..N start with the evaluation noise.
+        #[arg(long, default_value_t = 1)]
+        episodes: usize,
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
@@ -190,6 +193,7 @@ fn run(cli: Cli) -> Result<(), BenchError> {
         Command::Report {
             backends,
             rl_steps,
+            episodes,
             json,
         } => {
             let kinds = BackendKind::parse_list(&backends)?;
@@ -198,6 +202,15 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                     name: "rapier".into(),
                     compiled: vec![],
                 });
+            }
+            if episodes > 1 {
+                let rows = rat_bench::report::trot_stats(&kinds, episodes, rl_steps)?;
+                if json {
+                    print_json(&rows);
+                } else {
+                    print!("{}", rat_bench::report::stats_table(&rows));
+                }
+                return Ok(());
             }
             let rows = rat_bench::report::trot_table(&kinds, rl_steps)?;
             if json {

@@ -262,6 +262,19 @@ pub struct InitNoiseSpec {
     pub joint_rad: f64,
 }
 
+impl InitNoiseSpec {
+    /// The noise of multi-episode evaluations (transfer report, `rat-bench report --episodes`):
+    /// up to 2 mm of position, 0.02 rad of yaw and 0.01 rad per joint. Small enough to leave the
+    /// gait unchanged, large enough to show how much an outcome depends on the exact start.
+    pub const fn evaluation() -> Self {
+        InitNoiseSpec {
+            position_xy_m: 0.002,
+            yaw_rad: 0.02,
+            joint_rad: 0.01,
+        }
+    }
+}
+
 /// The shipped env spec, `models/env.toml`.
 const SHIPPED_ENV: &str = include_str!("../../../models/env.toml");
 
