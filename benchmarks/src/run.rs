@@ -6,6 +6,7 @@ use rat_core::env::Env;
 use rat_core::policy::Policy;
 use rat_core::rollout::{RolloutSummary, rollout};
 use rat_core::spec::{EnvSpec, Scene};
+use rat_core::timing::Stopwatch;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -77,10 +78,24 @@ pub struct StepBenchReport {
     pub overhead_ratio: f64,
     /// `(overhead_ratio - 1) * 100`: the env's cost over raw stepping (%).
     pub overhead_percent: f64,
+    /// The clock of the rates above: `thread_cpu` (the benchmarking thread's CPU time, robust on
+    /// a shared machine; backends stepping in another process are not counted) or `wall`.
+    pub clock: String,
+    /// Bare engine steps per wall-clock second.
+    pub raw_steps_per_wall_second: f64,
+    /// Env physics steps per wall-clock second.
+    pub env_steps_per_wall_second: f64,
 }
 
-/// Times bare engine steps and env steps of the open-loop trot on the same backend, alternating
-/// blocks so that both see the same machine conditions, and reports the ratio.
+/// Times env steps of the open-loop trot against bare engine steps replaying the same joint
+/// targets from the same state, alternating blocks so that both see the same machine conditions,
+/// and reports the ratio.
+///
+/// Each round resets the env (untimed), snapshots the backend, times `step` calls of the env
+/// (mapping, IK, sensing, filter, reward), restores the snapshot and times
+/// [`PhysicsBackend::raw_step`] with the very targets the env sent, set directly. Both phases
+/// integrate the same trajectory, so the ratio measures the env's cost, not a difference in
+/// contacts.
 ///
 /// # Errors
 /// [`BenchError`] from the env or backend.
@@ -96,39 +111,48 @@ pub fn bench_step<B: PhysicsBackend>(
     let mut env = Env::new(backend, scene, &spec)?;
     let n_step = u64::from(env.physics_steps_per_step());
     let clusters = (physics_steps / n_step).max(1);
-    let rounds = 8u64;
+    let rounds = 16u64;
     let per_round = clusters.div_ceil(rounds);
-    env.reset(0)?;
-    let stand = env.initial_state(0);
-    let snapshot = env.backend_mut().snapshot()?;
+    // The targets the env sends at gait steps 0.., computed before any timing.
+    let mapper = env.mapper().clone();
+    let targets = (0..per_round * n_step)
+        .map(|k| mapper.map(k, [1.0; 4]).map(|m| m.targets))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| BenchError::Env(e.into()))?;
     // Warm up both paths.
+    env.reset(0)?;
     for _ in 0..per_round.min(20) {
-        env.step(&[1.0; 4])?;
+        if env.step(&[1.0; 4])?.terminated {
+            break;
+        }
     }
     let (mut raw_s, mut env_s, mut raw_n, mut env_n) = (0.0, 0.0, 0u64, 0u64);
+    let (mut raw_w, mut env_w) = (0.0, 0.0);
     for _ in 0..rounds {
-        // Env: clusters of the trot.
-        env.backend_mut().restore(&snapshot)?;
         env.reset(0)?;
-        let t = Instant::now();
+        let snapshot = env.backend_mut().snapshot()?;
+        let t = Stopwatch::start();
+        let mut steps = 0u64;
         for _ in 0..per_round {
             let out = env.step(&[1.0; 4])?;
+            steps = out.info.physics_steps - u64::from(spec.episode.settle_steps);
             if out.terminated {
-                env.reset(0)?;
+                break;
             }
         }
-        env_s += t.elapsed().as_secs_f64();
-        env_n += per_round * n_step;
-        // Raw: the same number of bare steps holding the standing targets.
+        env_s += t.cpu_seconds();
+        env_w += t.wall_seconds();
+        env_n += steps;
         let b = env.backend_mut();
-        b.reset(&stand)?;
-        b.set_joint_targets(&stand.joint_targets);
-        let t = Instant::now();
-        for _ in 0..per_round * n_step {
+        b.restore(&snapshot)?;
+        let t = Stopwatch::start();
+        for target in &targets[..steps as usize] {
+            b.set_joint_targets(target);
             b.raw_step()?;
         }
-        raw_s += t.elapsed().as_secs_f64();
-        raw_n += per_round * n_step;
+        raw_s += t.cpu_seconds();
+        raw_w += t.wall_seconds();
+        raw_n += steps;
     }
     let raw = raw_n as f64 / raw_s.max(1e-12);
     let envr = env_n as f64 / env_s.max(1e-12);
@@ -140,5 +164,8 @@ pub fn bench_step<B: PhysicsBackend>(
         env_steps_per_second: envr,
         overhead_ratio: raw / envr,
         overhead_percent: (raw / envr - 1.0) * 100.0,
+        clock: "thread_cpu".into(),
+        raw_steps_per_wall_second: raw_n as f64 / raw_w.max(1e-12),
+        env_steps_per_wall_second: env_n as f64 / env_w.max(1e-12),
     })
 }

@@ -35,6 +35,7 @@ pub mod rollout;
 pub mod spec;
 #[cfg(feature = "testing")]
 pub mod testing;
+pub mod timing;
 
 pub use backend::{InitialState, PhysicsBackend, SensorFrame};
 pub use env::{Env, Observation, StepInfo, StepResult};
