@@ -8,6 +8,7 @@ pub mod plot;
 pub mod report;
 pub mod run;
 pub mod train;
+pub mod transfer;
 
 pub use backends::BackendKind;
 pub use error::BenchError;

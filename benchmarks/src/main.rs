@@ -102,6 +102,33 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Evaluate every policy (and the trot) on every engine and terrain; write the transfer report.
+    Transfer {
+        /// Directory of policy files (`*.json` or `*/policy.json`).
+        #[arg(long, default_value = "models/policies")]
+        policies: PathBuf,
+        /// Engines (comma-separated, or `all` for every compiled one).
+        #[arg(long, default_value = "all")]
+        backends: String,
+        /// Terrains (comma-separated, or `all`).
+        #[arg(long, default_value = "all")]
+        terrains: String,
+        /// Episodes per policy, engine and terrain (seeds 0..N with the evaluation start noise).
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Leave the open-loop trot out.
+        #[arg(long)]
+        no_trot: bool,
+        /// Worker threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Output directory (report.md, report.json, SVG plots).
+        #[arg(long, default_value = "reports/transfer")]
+        out: PathBuf,
+        /// Print the JSON report on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Measure raw engine steps/s against env steps/s on one backend and terrain.
     BenchStep {
         /// Physics backend.
@@ -289,6 +316,47 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                         .unwrap_or_else(|| "?".into()),
                     summary.files.policy.display()
                 );
+            }
+        }
+        Command::Transfer {
+            policies,
+            backends,
+            terrains,
+            episodes,
+            no_trot,
+            threads,
+            out,
+            json,
+        } => {
+            let backends = BackendKind::parse_list(&backends)?;
+            let terrains = rat_bench::transfer::parse_terrains(&terrains)?;
+            let mut sources = vec![];
+            if !no_trot {
+                sources.push(rat_bench::transfer::PolicySource::trot());
+            }
+            if policies.is_dir() {
+                sources.extend(rat_bench::transfer::discover_policies(&policies)?);
+            } else if policies != Path::new("models/policies") {
+                return Err(BenchError::Argument {
+                    arg: "--policies",
+                    message: format!("{} is not a directory", policies.display()),
+                });
+            }
+            let cfg = rat_bench::transfer::TransferConfig {
+                policies: sources,
+                backends,
+                terrains,
+                episodes,
+                rl_steps: None,
+                threads,
+            };
+            let (report, records, keys) = rat_bench::transfer::evaluate(&cfg)?;
+            rat_bench::transfer::write(&out, &report, &cfg, &records, &keys)?;
+            if json {
+                print_json(&report);
+            } else {
+                print!("{}", rat_bench::transfer::markdown(&report));
+                eprintln!("rat-bench: transfer report written to {}", out.display());
             }
         }
         Command::BenchStep {

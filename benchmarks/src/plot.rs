@@ -94,6 +94,238 @@ pub fn curve_svg(rows: &[ProgressRow], title: &str) -> Result<String, String> {
     Ok(out)
 }
 
+/// One line of a [`lines_svg`] chart, with an optional band (e.g. mean +- std).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// `(x, y)` points in drawing order.
+    pub points: Vec<(f64, f64)>,
+    /// `(x, low, high)` of a shaded band, if any.
+    pub band: Option<Vec<(f64, f64, f64)>>,
+    /// Draw as a dashed line (e.g. a terrain profile or a reference).
+    pub dashed: bool,
+}
+
+impl Series {
+    /// A plain line.
+    pub fn line(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Series {
+            label: label.into(),
+            points,
+            band: None,
+            dashed: false,
+        }
+    }
+}
+
+/// Distinguishable colours for up to 8 series (cycled beyond).
+pub const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+fn bounds(series: &[Series]) -> (f64, f64, f64, f64) {
+    let mut b = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for s in series {
+        for &(x, y) in &s.points {
+            if x.is_finite() && y.is_finite() {
+                b = (b.0.min(x), b.1.max(x), b.2.min(y), b.3.max(y));
+            }
+        }
+        for &(x, lo, hi) in s.band.iter().flatten() {
+            if x.is_finite() && lo.is_finite() && hi.is_finite() {
+                b = (b.0.min(x), b.1.max(x), b.2.min(lo), b.3.max(hi));
+            }
+        }
+    }
+    if !(b.0.is_finite() && b.1.is_finite()) {
+        b.0 = 0.0;
+        b.1 = 1.0;
+    }
+    if !(b.2.is_finite() && b.3.is_finite()) {
+        b.2 = 0.0;
+        b.3 = 1.0;
+    }
+    let px = ((b.1 - b.0) * 0.03).max(1e-9);
+    let py = ((b.3 - b.2) * 0.05).max(1e-6);
+    (b.0 - px, b.1 + px, b.2 - py, b.3 + py)
+}
+
+/// A line chart of several series (with optional bands) as SVG text.
+///
+/// # Errors
+/// The plotting library's message.
+pub fn lines_svg(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<String, String> {
+    let (x0, x1, y0, y1) = bounds(series);
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (900, 540)).into_drawing_area();
+        let e = |e: &dyn std::fmt::Display| e.to_string();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(16)
+            .x_label_area_size(44)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .draw()
+            .map_err(|x| e(&x))?;
+        for (i, s) in series.iter().enumerate() {
+            let c = PALETTE[i % PALETTE.len()];
+            if let Some(band) = &s.band {
+                let poly: Vec<(f64, f64)> = band
+                    .iter()
+                    .map(|p| (p.0, p.2))
+                    .chain(band.iter().rev().map(|p| (p.0, p.1)))
+                    .collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.18).filled())))
+                    .map_err(|x| e(&x))?;
+            }
+            let style = c.stroke_width(2);
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite())
+                .collect();
+            if s.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(pts, 6, 4, style))
+                    .map_err(|x| e(&x))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
+            } else {
+                chart
+                    .draw_series(LineSeries::new(pts, style))
+                    .map_err(|x| e(&x))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
+            }
+        }
+        if !series.is_empty() {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|x| e(&x))?;
+        }
+        root.present().map_err(|x| e(&x))?;
+    }
+    Ok(out)
+}
+
+/// A heatmap of `values[row][col]` in `[0, 1]` (NaN cells left blank) with each value printed in
+/// its cell, as SVG text.
+///
+/// # Errors
+/// The plotting library's message.
+pub fn heatmap_svg(
+    title: &str,
+    rows: &[String],
+    cols: &[String],
+    values: &[Vec<f64>],
+    row_label: &str,
+    col_label: &str,
+) -> Result<String, String> {
+    let (w, h) = (
+        160 + 130 * cols.len().max(1) as u32,
+        110 + 60 * rows.len().max(1) as u32,
+    );
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (w, h)).into_drawing_area();
+        let e = |e: &dyn std::fmt::Display| e.to_string();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        root.draw(&Text::new(title.to_string(), (16, 12), ("sans-serif", 18)))
+            .map_err(|x| e(&x))?;
+        root.draw(&Text::new(
+            format!("{row_label} (rows) x {col_label} (columns)"),
+            (16, 36),
+            ("sans-serif", 13),
+        ))
+        .map_err(|x| e(&x))?;
+        for (j, c) in cols.iter().enumerate() {
+            root.draw(&Text::new(
+                c.clone(),
+                (170 + 130 * j as i32, 64),
+                ("sans-serif", 14),
+            ))
+            .map_err(|x| e(&x))?;
+        }
+        for (i, r) in rows.iter().enumerate() {
+            let y = 84 + 60 * i as i32;
+            root.draw(&Text::new(r.clone(), (12, y + 22), ("sans-serif", 14)))
+                .map_err(|x| e(&x))?;
+            for j in 0..cols.len() {
+                let v = values
+                    .get(i)
+                    .and_then(|row| row.get(j))
+                    .copied()
+                    .unwrap_or(f64::NAN);
+                let x = 160 + 130 * j as i32;
+                let fill = if v.is_finite() {
+                    let t = v.clamp(0.0, 1.0);
+                    RGBColor((255.0 * (1.0 - t)) as u8, (200.0 * t + 40.0) as u8, 80)
+                } else {
+                    RGBColor(235, 235, 235)
+                };
+                root.draw(&Rectangle::new([(x, y), (x + 124, y + 54)], fill.filled()))
+                    .map_err(|x| e(&x))?;
+                let label = if v.is_finite() {
+                    format!("{v:.2}")
+                } else {
+                    "-".into()
+                };
+                root.draw(&Text::new(label, (x + 44, y + 20), ("sans-serif", 16)))
+                    .map_err(|x| e(&x))?;
+            }
+        }
+        root.present().map_err(|x| e(&x))?;
+    }
+    Ok(out)
+}
+
+/// Writes SVG text atomically.
+///
+/// # Errors
+/// [`BenchError::Plot`] for a drawing error, [`BenchError::Checkpoint`] (I/O) for a write error.
+pub fn write_svg(path: &Path, svg: Result<String, String>) -> Result<(), BenchError> {
+    let svg = svg.map_err(|message| BenchError::Plot {
+        path: path.to_path_buf(),
+        message,
+    })?;
+    atomic_write(path, svg.as_bytes())?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -121,6 +353,30 @@ mod tests {
             collect_seconds: 0.0,
             update_seconds: 0.0,
         }
+    }
+
+    #[test]
+    fn generic_charts_render() {
+        let s = Series {
+            label: "a".into(),
+            points: vec![(0.0, 1.0), (1.0, 2.0)],
+            band: Some(vec![(0.0, 0.5, 1.5), (1.0, 1.5, 2.5)]),
+            dashed: false,
+        };
+        let mut d = Series::line("b", vec![(0.0, 0.0), (1.0, 0.5)]);
+        d.dashed = true;
+        let svg = lines_svg("t", "x (s)", "y (m)", &[s, d]).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("<polygon") && svg.contains("x (s)"));
+        let h = heatmap_svg(
+            "pass rate",
+            &["mujoco".into()],
+            &["rapier".into(), "pybullet".into()],
+            &[vec![0.5, f64::NAN]],
+            "source",
+            "target",
+        )
+        .unwrap();
+        assert!(h.contains("0.50") && h.contains("pybullet"));
     }
 
     #[test]

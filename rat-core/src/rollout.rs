@@ -61,6 +61,21 @@ pub fn rollout<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy + ?Sized
     seed: u64,
     max_rl_steps: Option<u64>,
 ) -> Result<RolloutSummary, RolloutError> {
+    rollout_observed(env, policy, seed, max_rl_steps, |_| {})
+}
+
+/// [`rollout`], calling `observe` with every step's result (observation, reward, info) as it
+/// happens: for recording IMU signals or anything else per RL step.
+///
+/// # Errors
+/// As [`rollout`].
+pub fn rollout_observed<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy + ?Sized>(
+    env: &mut Env<B, F>,
+    policy: &mut P,
+    seed: u64,
+    max_rl_steps: Option<u64>,
+    mut observe: impl FnMut(&crate::env::StepResult),
+) -> Result<RolloutSummary, RolloutError> {
     let space = env.action_space();
     if policy.action_space() != space {
         return Err(RolloutError::ActionSpace {
@@ -110,6 +125,7 @@ pub fn rollout<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy + ?Sized
             *a = c;
         }
         let out = env.step(&action)?;
+        observe(&out);
         summary.rl_steps += 1;
         summary.episode_return += out.reward;
         summary.physics_steps = out.info.physics_steps;
