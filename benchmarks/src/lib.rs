@@ -3,6 +3,7 @@
 #![warn(missing_docs)]
 
 pub mod backends;
+pub mod conformance;
 pub mod error;
 pub mod plot;
 pub mod report;

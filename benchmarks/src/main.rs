@@ -129,6 +129,18 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Canonical physics scenes with analytic answers and the twin's servo and standing, per engine.
+    Conformance {
+        /// Engines (comma-separated, or `all` for every compiled one).
+        #[arg(long, default_value = "all")]
+        backends: String,
+        /// Output directory (report.md, report.json, SVG plots).
+        #[arg(long, default_value = "reports/conformance")]
+        out: PathBuf,
+        /// Print the JSON report on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Measure raw engine steps/s against env steps/s on one backend and terrain.
     BenchStep {
         /// Physics backend.
@@ -357,6 +369,21 @@ fn run(cli: Cli) -> Result<(), BenchError> {
             } else {
                 print!("{}", rat_bench::transfer::markdown(&report));
                 eprintln!("rat-bench: transfer report written to {}", out.display());
+            }
+        }
+        Command::Conformance {
+            backends,
+            out,
+            json,
+        } => {
+            let kinds = BackendKind::parse_list(&backends)?;
+            let report = rat_bench::conformance::run(&kinds)?;
+            rat_bench::conformance::write(&out, &report)?;
+            if json {
+                print_json(&report);
+            } else {
+                print!("{}", rat_bench::conformance::markdown(&report));
+                eprintln!("rat-bench: conformance report written to {}", out.display());
             }
         }
         Command::BenchStep {

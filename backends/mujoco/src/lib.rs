@@ -37,6 +37,7 @@
 #![warn(missing_docs)]
 
 mod backend;
+pub mod canonical;
 pub mod export;
 mod guard;
 mod mjcf;

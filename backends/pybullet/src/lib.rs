@@ -115,6 +115,7 @@
 #![warn(missing_docs)]
 
 mod backend;
+pub mod canonical;
 mod client;
 pub mod friction;
 pub mod python;
