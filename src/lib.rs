@@ -6,6 +6,12 @@
 pub use rat_core as core;
 pub use rat_core::nalgebra;
 
+/// The MuJoCo 3.17 backend (feature `mujoco`; run `scripts/setup-venv.sh` once).
+#[cfg(feature = "mujoco")]
+pub use rat_mujoco as mujoco;
+/// The PyBullet backend (feature `pybullet`).
+#[cfg(feature = "pybullet")]
+pub use rat_pybullet as pybullet;
 /// The Rapier backend (pure Rust, the embedded default): [`rat_rapier`].
 #[cfg(feature = "rapier")]
 pub use rat_rapier as rapier;

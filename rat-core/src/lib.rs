@@ -20,18 +20,22 @@
 pub use nalgebra;
 
 pub mod backend;
+pub mod canonical;
 pub mod cluster;
 pub mod env;
 pub mod error;
+mod fastmath;
 pub mod kinematics;
 pub mod leg;
 pub mod mapping;
 pub mod model;
 pub mod policy;
+pub mod randomization;
 pub mod rollout;
 pub mod spec;
 #[cfg(feature = "testing")]
 pub mod testing;
+pub mod timing;
 
 pub use backend::{InitialState, PhysicsBackend, SensorFrame};
 pub use env::{Env, Observation, StepInfo, StepResult};

@@ -61,6 +61,21 @@ pub fn rollout<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy + ?Sized
     seed: u64,
     max_rl_steps: Option<u64>,
 ) -> Result<RolloutSummary, RolloutError> {
+    rollout_observed(env, policy, seed, max_rl_steps, |_| {})
+}
+
+/// [`rollout`], calling `observe` with every step's result (observation, reward, info) as it
+/// happens: for recording IMU signals or anything else per RL step.
+///
+/// # Errors
+/// As [`rollout`].
+pub fn rollout_observed<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy + ?Sized>(
+    env: &mut Env<B, F>,
+    policy: &mut P,
+    seed: u64,
+    max_rl_steps: Option<u64>,
+    mut observe: impl FnMut(&crate::env::StepResult),
+) -> Result<RolloutSummary, RolloutError> {
     let space = env.action_space();
     if policy.action_space() != space {
         return Err(RolloutError::ActionSpace {
@@ -99,13 +114,18 @@ pub fn rollout<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy + ?Sized
         policy.act(&obs, &mut action)?;
         for (index, a) in action.iter_mut().enumerate() {
             if !a.is_finite() {
-                return Err(PolicyError::NonFinite { policy: policy.name().to_string(), index }.into());
+                return Err(PolicyError::NonFinite {
+                    policy: policy.name().to_string(),
+                    index,
+                }
+                .into());
             }
             let c = a.clamp(low, high);
             summary.clipped_action_components += u64::from(c != *a);
             *a = c;
         }
         let out = env.step(&action)?;
+        observe(&out);
         summary.rl_steps += 1;
         summary.episode_return += out.reward;
         summary.physics_steps = out.info.physics_steps;
@@ -132,7 +152,8 @@ pub fn rollout<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy + ?Sized
     }
     let weight = env.model().total_mass_kg() * env.model().gravity_mps2;
     if summary.distance_m > 1e-6 && weight > 0.0 {
-        summary.cost_of_transport = Some(summary.mechanical_energy_j / (weight * summary.distance_m));
+        summary.cost_of_transport =
+            Some(summary.mechanical_energy_j / (weight * summary.distance_m));
     }
     Ok(summary)
 }

@@ -14,8 +14,9 @@
 //! assert!(!out.terminated);
 //! ```
 //!
-//! The design, the solver settings and the measurements behind them are in this crate's
-//! `README.md` (the backend's note).
+//! [`RapierBackend`] also builds the canonical scenes of [`rat_core::canonical`] natively
+//! ([`CanonicalBackend`](rat_core::canonical::CanonicalBackend)). The design, the solver settings
+//! and the measurements behind them are in this crate's `README.md` (the backend's note).
 //!
 //! [`RobotModel`]: rat_core::model::RobotModel
 //! [`TerrainSpec`]: rat_core::spec::TerrainSpec
@@ -32,6 +33,7 @@ pub use rapier3d as rapier;
 pub use rapier3d_f64 as rapier;
 
 mod backend;
+mod canonical;
 mod convert;
 mod scene;
 mod servo;

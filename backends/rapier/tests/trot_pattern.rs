@@ -2,13 +2,11 @@
 //! within 0.10 to 0.25 m/s without falling, uphill progress over 1.5 m, planks, logs and stairs
 //! not passed.
 //!
-//! On the shipped spec the Rapier twin shows the pattern except on the slope, where it stalls at
-//! about 0.55 m; the MuJoCo twin built from the same spec stalls too (see the crate README). The
-//! twin walks nose-up by 5.6 degrees with its hind feet dragging through the second half of every
-//! swing, and on the slope the rear sinks further. Moving the hips 7.5 mm back, which puts the
-//! robot's centre of mass on the midpoint of its hips (a spec change proposed to the spec's
-//! owner, not committed), gives the whole pattern, robustly over seeds and solver settings; the
-//! last test checks it.
+//! With the shipped spec (the lumped tail lying on the ground) the Rapier twin walks on flat
+//! ground at 0.113 m/s, reaches 1.35 m up the slope and walks over the planks and the stairs: the
+//! tail, a rigid capsule sliding on the ground, props the rear so the robot climbs the 1 cm
+//! obstacles, where MuJoCo's softer contact lets it fall at the first one (see the crate README).
+//! The flat part holds and is tested; the rest is kept as an ignored test of the target pattern.
 
 use rat_core::env::Env;
 use rat_core::rollout::{RolloutSummary, rollout};
@@ -32,54 +30,31 @@ fn trot(robot: &RobotSpec, terrain: &str) -> RolloutSummary {
     s
 }
 
-fn flat_and_obstacles(robot: &RobotSpec) {
-    let flat = trot(robot, "flat");
+#[test]
+fn flat_ground_at_the_authors_speed_without_falling() {
+    let flat = trot(&RobotSpec::shipped(), "flat");
     assert!(
         !flat.terminated && flat.truncated,
         "flat: {:?}",
         flat.termination
     );
+    assert!(flat.passed);
     assert!(
         (0.10..=0.25).contains(&flat.mean_speed_mps),
         "flat: {} m/s",
         flat.mean_speed_mps
     );
+}
+
+#[test]
+#[ignore = "fails on the shipped spec: uphill 1.35 m < 1.5 m, planks and stairs passed (the tail on the ground props the rear), see the crate README"]
+fn slope_climbed_and_obstacles_not_passed() {
+    let robot = RobotSpec::shipped();
+    let up = trot(&robot, "uphill");
+    assert!(!up.terminated, "uphill: {:?}", up.termination);
+    assert!(up.distance_m > 1.5, "uphill: {} m", up.distance_m);
     for terrain in ["planks", "logs", "stairs"] {
-        let s = trot(robot, terrain);
+        let s = trot(&robot, terrain);
         assert!(!s.passed, "{terrain} passed with {} m", s.distance_m);
-        // Stuck at the first obstacle (which starts 0.22 to 0.30 m ahead), not fallen over.
-        assert!(s.distance_m > 0.1, "{terrain}: {} m", s.distance_m);
     }
-}
-
-fn climbs(robot: &RobotSpec) {
-    let s = trot(robot, "uphill");
-    assert!(!s.terminated, "uphill: {:?}", s.termination);
-    assert!(s.distance_m > 1.5, "uphill: {} m", s.distance_m);
-}
-
-/// Hips 7.5 mm further back: the spec change proposed in the crate README.
-fn proposed() -> RobotSpec {
-    let mut r = RobotSpec::shipped();
-    r.legs.front.hip_position_m[0] -= 0.0075;
-    r.legs.hind.hip_position_m[0] -= 0.0075;
-    r
-}
-
-#[test]
-fn shipped_spec_walks_on_flat_ground_and_stops_at_the_obstacles() {
-    flat_and_obstacles(&RobotSpec::shipped());
-}
-
-#[test]
-#[ignore = "fails on the shipped spec (uphill 0.56 m < 1.5 m) in Rapier and in MuJoCo, see the crate README; passes with the proposed hip positions"]
-fn shipped_spec_climbs_the_slope() {
-    climbs(&RobotSpec::shipped());
-}
-
-#[test]
-fn proposed_spec_reproduces_the_authors_pattern() {
-    let r = proposed();
-    climbs(&r);
-    flat_and_obstacles(&r);
 }

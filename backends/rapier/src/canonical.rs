@@ -1,0 +1,321 @@
+//! The canonical scenes of [`rat_core::canonical`] built natively in Rapier, with the backend's
+//! solver settings ([`RapierSettings::default`]): a free-falling box (a plain rigid body), a
+//! compound pendulum (a fixed root and one revolute multibody link, no joint damping) and a box
+//! sliding down a fixed slope (plain rigid body, friction combine rule `Max`).
+
+use crate::NAME;
+use crate::backend::RapierBackend;
+use crate::convert::{f, real, rotation, unit_quaternion, vector, vector3};
+use crate::rapier::prelude::*;
+use crate::scene::integration_parameters;
+use crate::settings::RapierSettings;
+use rat_core::canonical::{BodySample, CanonicalBackend, CanonicalScene};
+use rat_core::error::{BackendError, DivergenceReason};
+use rat_core::nalgebra::{UnitQuaternion, Vector3};
+
+fn build_err(message: String) -> BackendError {
+    BackendError::Build {
+        backend: NAME.into(),
+        message,
+    }
+}
+
+/// Inertia of a solid box of mass `m` and half-extents `h` about its centre (kg m^2).
+fn box_inertia(m: f64, h: [f64; 3]) -> Vector3<f64> {
+    let [x, y, z] = h.map(|v| (2.0 * v).powi(2));
+    Vector3::new(m * (y + z) / 12.0, m * (x + z) / 12.0, m * (x + y) / 12.0)
+}
+
+fn mass_props(com: &Vector3<f64>, m: f64, principal: &Vector3<f64>) -> MassProperties {
+    MassProperties::with_principal_inertia_frame(
+        vector(com),
+        real(m),
+        vector(principal),
+        Rotation::IDENTITY,
+    )
+}
+
+/// How the scene's dynamic body is read.
+enum Body {
+    /// A plain rigid body: its velocities are current after `step`.
+    Rigid(RigidBodyHandle),
+    /// The pendulum's link: velocities from the multibody's generalized velocity.
+    Pendulum {
+        link: RigidBodyHandle,
+        pivot: Vector3<f64>,
+    },
+}
+
+fn world(scene: &CanonicalScene, g: f64, dt: f64) -> Result<(PhysicsWorld, Body), BackendError> {
+    let s = RapierSettings::default();
+    let mut w = PhysicsWorld::new();
+    w.gravity = Vector::new(0.0, 0.0, real(-g));
+    w.integration_parameters = integration_parameters(dt, &s);
+    let no_mass = MassProperties::default();
+    let body = match scene {
+        CanonicalScene::FreeFall(b) => {
+            let rb = RigidBodyBuilder::dynamic()
+                .translation(Vector::new(0.0, 0.0, real(b.height_m)))
+                .additional_mass_properties(mass_props(
+                    &Vector3::zeros(),
+                    b.mass_kg,
+                    &box_inertia(b.mass_kg, b.half_extents_m),
+                ))
+                .can_sleep(false);
+            let h = w.bodies.insert(rb);
+            let [x, y, z] = b.half_extents_m.map(real);
+            w.colliders.insert_with_parent(
+                ColliderBuilder::cuboid(x, y, z).mass_properties(no_mass),
+                h,
+                &mut w.bodies,
+            );
+            Body::Rigid(h)
+        }
+        CanonicalScene::SlidingBox(b) => {
+            let q = b.orientation();
+            let (half, thick) = (5.0, 0.05);
+            let centre = Vector3::new(0.0, 0.0, 1.0) - b.normal() * thick;
+            let slope = ColliderBuilder::cuboid(real(half), real(half), real(thick))
+                .position(Pose::from_parts(vector(&centre), rotation(&q)))
+                .friction(real(b.friction))
+                .friction_combine_rule(CoefficientCombineRule::Max);
+            w.colliders.insert(slope);
+            let v = b.downhill() * b.initial_speed_mps;
+            let rb = RigidBodyBuilder::dynamic()
+                .pose(Pose::from_parts(
+                    vector(&b.initial_position()),
+                    rotation(&q),
+                ))
+                .linvel(vector(&v))
+                .additional_mass_properties(mass_props(
+                    &Vector3::zeros(),
+                    b.mass_kg,
+                    &box_inertia(b.mass_kg, b.half_extents_m),
+                ))
+                .can_sleep(false);
+            let h = w.bodies.insert(rb);
+            let [x, y, z] = b.half_extents_m.map(real);
+            let c = ColliderBuilder::cuboid(x, y, z)
+                .mass_properties(no_mass)
+                .friction(real(b.friction))
+                .friction_combine_rule(CoefficientCombineRule::Max);
+            w.colliders.insert_with_parent(c, h, &mut w.bodies);
+            Body::Rigid(h)
+        }
+        CanonicalScene::Pendulum(p) => {
+            let pivot = Vector3::new(0.0, 0.0, p.pivot_height_m);
+            let anchor = w
+                .bodies
+                .insert(RigidBodyBuilder::fixed().translation(vector(&pivot)));
+            let com = Vector3::new(0.0, 0.0, -p.length_m);
+            let sphere = Vector3::repeat(0.4 * p.mass_kg * p.bob_radius_m.powi(2));
+            let link = w.bodies.insert(
+                RigidBodyBuilder::dynamic()
+                    .translation(vector(&pivot))
+                    .additional_mass_properties(mass_props(&com, p.mass_kg, &sphere))
+                    .can_sleep(false),
+            );
+            let ball = ColliderBuilder::ball(real(p.bob_radius_m))
+                .translation(vector(&com))
+                .mass_properties(no_mass)
+                .collision_groups(InteractionGroups::none());
+            w.colliders.insert_with_parent(ball, link, &mut w.bodies);
+            let hinge = RevoluteJointBuilder::new(Vector::Y)
+                .local_anchor1(Vector::ZERO)
+                .local_anchor2(Vector::ZERO)
+                .build();
+            w.multibody_joints
+                .insert(anchor, link, hinge, true)
+                .ok_or_else(|| build_err("Rapier refused the pendulum's hinge".into()))?;
+            let id = *w
+                .multibody_joints
+                .rigid_body_link(link)
+                .ok_or_else(|| build_err("the bob is not in a multibody".into()))?;
+            let mb = w
+                .multibody_joints
+                .get_multibody_mut(id.multibody)
+                .ok_or_else(|| build_err("missing multibody".into()))?;
+            mb.forward_kinematics(&w.bodies, true);
+            // Frictionless hinge: no default damping.
+            mb.damping_mut().fill(0.0);
+            mb.apply_displacements(&[real(p.initial_angle_rad)]);
+            mb.forward_kinematics(&w.bodies, true);
+            mb.update_rigid_bodies(&mut w.bodies, true);
+            Body::Pendulum { link, pivot }
+        }
+    };
+    Ok((w, body))
+}
+
+fn sample(w: &PhysicsWorld, body: &Body, t: f64) -> BodySample {
+    match body {
+        Body::Rigid(h) => {
+            let rb = &w.bodies[*h];
+            BodySample {
+                t,
+                position: vector3(rb.center_of_mass()),
+                velocity: vector3(rb.linvel()),
+                orientation: unit_quaternion(rb.position().rotation),
+                angular_velocity: vector3(rb.angvel()),
+            }
+        }
+        Body::Pendulum { link, pivot } => {
+            let rb = &w.bodies[*link];
+            let omega = w
+                .multibody_joints
+                .rigid_body_link(*link)
+                .and_then(|l| w.multibody_joints.get_multibody(l.multibody))
+                .map_or(f64::NAN, |mb| f(mb.generalized_velocity()[0]));
+            let position = vector3(rb.center_of_mass());
+            let w_vec = Vector3::new(0.0, omega, 0.0);
+            BodySample {
+                t,
+                position,
+                velocity: w_vec.cross(&(position - pivot)),
+                orientation: unit_quaternion(rb.position().rotation),
+                angular_velocity: w_vec,
+            }
+        }
+    }
+}
+
+impl CanonicalBackend for RapierBackend {
+    fn engine_name() -> &'static str {
+        NAME
+    }
+
+    /// # Errors
+    /// [`BackendError::Build`] for a non-positive timestep or duration or a scene Rapier refuses;
+    /// [`BackendError::Diverged`] if the body's state becomes non-finite.
+    fn simulate(
+        scene: &CanonicalScene,
+        gravity_mps2: f64,
+        timestep_s: f64,
+        duration_s: f64,
+    ) -> Result<Vec<BodySample>, BackendError> {
+        for (what, v) in [("timestep", timestep_s), ("duration", duration_s)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(build_err(format!(
+                    "{what} {v} s must be positive and finite"
+                )));
+            }
+        }
+        if !gravity_mps2.is_finite() {
+            return Err(build_err(format!(
+                "gravity {gravity_mps2} m/s^2 must be finite"
+            )));
+        }
+        let (mut w, body) = world(scene, gravity_mps2, timestep_s)?;
+        let n = (duration_s / timestep_s).round() as usize;
+        let mut out = Vec::with_capacity(n + 1);
+        // Rapier computes mass properties and the broad phase in its first step: take the initial
+        // sample from the builders' state instead.
+        out.push(initial_sample(scene));
+        for k in 1..=n {
+            w.step();
+            let s = sample(&w, &body, k as f64 * timestep_s);
+            let finite = s
+                .position
+                .iter()
+                .chain(s.velocity.iter())
+                .all(|v| v.is_finite());
+            if !finite || !w.quarantine().bodies().is_empty() {
+                return Err(BackendError::Diverged {
+                    backend: NAME.into(),
+                    sim_time_s: s.t,
+                    reason: DivergenceReason::NonFinite {
+                        quantity: "canonical body state".into(),
+                    },
+                });
+            }
+            out.push(s);
+        }
+        Ok(out)
+    }
+}
+
+/// The scene's initial body state, from its spec.
+fn initial_sample(scene: &CanonicalScene) -> BodySample {
+    let at_rest = |position: Vector3<f64>, orientation: UnitQuaternion<f64>| BodySample {
+        t: 0.0,
+        position,
+        velocity: Vector3::zeros(),
+        orientation,
+        angular_velocity: Vector3::zeros(),
+    };
+    match scene {
+        CanonicalScene::FreeFall(b) => at_rest(
+            Vector3::new(0.0, 0.0, b.height_m),
+            UnitQuaternion::identity(),
+        ),
+        CanonicalScene::SlidingBox(b) => BodySample {
+            velocity: b.downhill() * b.initial_speed_mps,
+            ..at_rest(b.initial_position(), b.orientation())
+        },
+        CanonicalScene::Pendulum(p) => at_rest(
+            p.initial_position(),
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), p.initial_angle_rad),
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rat_core::canonical::{self, FreeFallSpec, PendulumSpec, SlidingBoxSpec};
+
+    #[test]
+    fn free_fall_matches_gravity() {
+        let s = FreeFallSpec::default();
+        let traj = RapierBackend::simulate(&CanonicalScene::FreeFall(s), 9.81, 0.002, 1.0)
+            .expect("simulate");
+        assert_eq!(traj.len(), 501);
+        let c = canonical::compare_free_fall(&s, 9.81, &traj).expect("comparison");
+        // Semi-implicit Euler: the drop after n steps is g dt^2 n (n + 1) / 2, 0.2 % above g t^2 / 2.
+        assert!(c.relative_error > 0.0 && c.relative_error < 0.003, "{c:?}");
+    }
+
+    #[test]
+    fn pendulum_period_and_energy() {
+        let p = PendulumSpec::default();
+        let traj = RapierBackend::simulate(&CanonicalScene::Pendulum(p), 9.81, 0.001, 6.0)
+            .expect("simulate");
+        let first = &traj[1];
+        assert!(
+            (p.angle_of(&first.position) - p.initial_angle_rad).abs() < 0.01,
+            "{first:?}"
+        );
+        let c = canonical::compare_pendulum_period(&p, 9.81, &traj).expect("comparison");
+        assert!(c.relative_error.abs() < 0.01, "{c:?}");
+        let drift = canonical::pendulum_energy_drift(&p, 9.81, &traj).expect("drift");
+        assert!(drift < 0.05, "energy drift {drift}");
+    }
+
+    #[test]
+    fn sliding_box_stops_where_coulomb_says() {
+        let b = SlidingBoxSpec::default();
+        let traj = RapierBackend::simulate(&CanonicalScene::SlidingBox(b), 9.81, 0.002, 2.0)
+            .expect("simulate");
+        let c = canonical::compare_sliding_box(&b, 9.81, &traj).expect("the box stops");
+        assert!(c.relative_error.abs() < 0.05, "{c:?}");
+    }
+
+    #[test]
+    fn bad_arguments_are_build_errors() {
+        let s = CanonicalScene::FreeFall(FreeFallSpec::default());
+        assert!(matches!(
+            RapierBackend::simulate(&s, 9.81, 0.0, 1.0),
+            Err(BackendError::Build { .. })
+        ));
+        assert!(matches!(
+            RapierBackend::simulate(&s, f64::NAN, 0.002, 1.0),
+            Err(BackendError::Build { .. })
+        ));
+    }
+
+    #[test]
+    fn inertia_helper_is_the_solid_box() {
+        let i = box_inertia(1.0, [0.5, 0.5, 0.5]);
+        assert!((i - Vector3::repeat(1.0 / 6.0)).norm() < 1e-15);
+    }
+}
