@@ -245,31 +245,7 @@ impl PyBulletBackend {
     ) -> Result<PyBulletBackend, BackendError> {
         let client = Client::connect(py)?;
         let dt = model.timestep_s;
-        client.call_kw(
-            py,
-            "setPhysicsEngineParameter",
-            (),
-            &kwargs!(py;
-                "fixedTimeStep" => dt,
-                "numSubSteps" => 0,
-                "numSolverIterations" => options.solver_iterations,
-                "deterministicOverlappingPairs" => 1,
-            )?,
-        )?;
-        if options.constraint_solver == ConstraintSolver::Dantzig {
-            let dantzig: i32 = client
-                .module
-                .bind(py)
-                .getattr("CONSTRAINT_SOLVER_LCP_DANTZIG")
-                .and_then(|v| v.extract())
-                .map_err(engine_err("constants"))?;
-            client.call_kw(
-                py,
-                "setPhysicsEngineParameter",
-                (),
-                &kwargs!(py; "constraintSolverType" => dantzig)?,
-            )?;
-        }
+        configure_engine(py, &client, dt, &options)?;
         client.call_kw(
             py,
             "setGravity",
@@ -989,4 +965,40 @@ impl PhysicsBackend for PyBulletBackend {
         self.st.holding = false;
         Ok(())
     }
+}
+
+/// Sets the timestep and the constraint solver of `options` on a fresh client (shared by the robot
+/// backend and the canonical scenes, so both run the same solver).
+pub(crate) fn configure_engine(
+    py: Python<'_>,
+    client: &Client,
+    dt: f64,
+    options: &PyBulletOptions,
+) -> Result<(), BackendError> {
+    client.call_kw(
+        py,
+        "setPhysicsEngineParameter",
+        (),
+        &kwargs!(py;
+            "fixedTimeStep" => dt,
+            "numSubSteps" => 0,
+            "numSolverIterations" => options.solver_iterations,
+            "deterministicOverlappingPairs" => 1,
+        )?,
+    )?;
+    if options.constraint_solver == ConstraintSolver::Dantzig {
+        let dantzig: i32 = client
+            .module
+            .bind(py)
+            .getattr("CONSTRAINT_SOLVER_LCP_DANTZIG")
+            .and_then(|v| v.extract())
+            .map_err(engine_err("constants"))?;
+        client.call_kw(
+            py,
+            "setPhysicsEngineParameter",
+            (),
+            &kwargs!(py; "constraintSolverType" => dantzig)?,
+        )?;
+    }
+    Ok(())
 }

@@ -3,8 +3,8 @@
 //! linear and angular damping switched off, and pair friction equal to the scene's coefficient
 //! (Bullet multiplies the two objects' values: the slope carries 1).
 
-use crate::backend::{PyBulletBackend, PyBulletOptions};
-use crate::client::{Client, engine_err, kwargs};
+use crate::backend::{PyBulletBackend, PyBulletOptions, configure_engine};
+use crate::client::{Client, engine_err};
 use crate::python::{BACKEND, with_python};
 use crate::stdio::with_c_stdout_on_stderr;
 use pyo3::prelude::*;
@@ -110,21 +110,7 @@ impl CanonicalBackend for PyBulletBackend {
         let options = PyBulletOptions::default();
         let rows: Vec<Vec<f64>> = with_python(|py| -> Result<Vec<Vec<f64>>, BackendError> {
             let client = Client::connect(py)?;
-            client.call_kw(py, "setPhysicsEngineParameter", (), &kwargs!(py; "numSolverIterations" => options.solver_iterations, "deterministicOverlappingPairs" => 1)?)?;
-            if options.constraint_solver == crate::backend::ConstraintSolver::Dantzig {
-                let dantzig: i32 = client
-                    .module
-                    .bind(py)
-                    .getattr("CONSTRAINT_SOLVER_LCP_DANTZIG")
-                    .and_then(|v| v.extract())
-                    .map_err(engine_err("constants"))?;
-                client.call_kw(
-                    py,
-                    "setPhysicsEngineParameter",
-                    (),
-                    &kwargs!(py; "constraintSolverType" => dantzig)?,
-                )?;
-            }
+            configure_engine(py, &client, timestep_s, &options)?;
             let err = engine_err("canonical scene");
             let code = CString::new(SCENE_PY).map_err(|e| build_err(e.to_string()))?;
             let module = PyModule::from_code(py, &code, c"rat_canonical.py", c"rat_canonical")
