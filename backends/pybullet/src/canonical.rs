@@ -19,7 +19,6 @@ use std::ffi::CString;
 const SCENE_PY: &str = r#"
 def run(p, cid, kind, a, g, dt, n):
     p.setGravity(0, 0, -g, physicsClientId=cid)
-    p.setPhysicsEngineParameter(fixedTimeStep=dt, numSubSteps=0, physicsClientId=cid)
     link = -1
     if kind == "free_fall":
         shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=a["half_extents_m"], physicsClientId=cid)
