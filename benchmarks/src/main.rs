@@ -46,17 +46,32 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// The main job: the open-loop trot on every terrain and every compiled backend, as a table.
+    /// The main job: the conformance scenes, then the open-loop trot and every shipped policy on
+    /// every terrain and compiled engine; writes `OUT/conformance` and `OUT/transfer` and prints a
+    /// summary table.
     Report {
         /// Backends to run (comma-separated, or `all` for every compiled one).
         #[arg(long, default_value = "all")]
         backends: String,
-        /// RL steps per episode.
-        #[arg(long, default_value_t = 200)]
-        rl_steps: u64,
-        /// Episodes per backend and terrain; above 1, seeds 0..N start with the evaluation noise.
-        #[arg(long, default_value_t = 1)]
+        /// Directory of shipped policies (`*/policy.json`).
+        #[arg(long, default_value = "models/policies")]
+        policies: PathBuf,
+        /// Episodes per policy, engine and terrain (seeds 0..N with the evaluation start noise).
+        #[arg(long, default_value_t = 5)]
         episodes: usize,
+        /// RL steps per episode (default: each policy's env spec, 200).
+        #[arg(long)]
+        rl_steps: Option<u32>,
+        /// Worker threads (PyBullet runs one worker process per thread).
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Output directory.
+        #[arg(long, default_value = "reports")]
+        out: PathBuf,
+        /// Only the open-loop trot, seed 0 (or seeds 0..N with `--episodes N` above 1) as a table;
+        /// writes nothing.
+        #[arg(long)]
+        trot_only: bool,
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
@@ -89,6 +104,11 @@ enum Command {
         /// PPO configuration file (default: the shipped models/ppo.toml, SB3's defaults).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Domain randomisation ranges (a TOML table like `models/randomization.toml`): every
+        /// episode samples mass, friction, servo gain and torque limit, IMU noise and latency.
+        /// Replaces the config's `[randomization]` table.
+        #[arg(long)]
+        randomization: Option<PathBuf>,
         /// Continue the run in --out from its checkpoint (same backend, terrain, seed, envs, config).
         #[arg(long)]
         resume: bool,
@@ -231,8 +251,12 @@ fn run(cli: Cli) -> Result<(), BenchError> {
         }
         Command::Report {
             backends,
-            rl_steps,
+            policies,
             episodes,
+            rl_steps,
+            threads,
+            out,
+            trot_only,
             json,
         } => {
             let kinds = BackendKind::parse_list(&backends)?;
@@ -242,20 +266,48 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                     compiled: vec![],
                 });
             }
-            if episodes > 1 {
-                let rows = rat_bench::report::trot_stats(&kinds, episodes, rl_steps)?;
-                if json {
-                    print_json(&rows);
+            if trot_only {
+                let rl_steps = u64::from(rl_steps.unwrap_or(200));
+                if episodes > 1 {
+                    let rows = rat_bench::report::trot_stats(&kinds, episodes, rl_steps)?;
+                    if json {
+                        print_json(&rows);
+                    } else {
+                        print!("{}", rat_bench::report::stats_table(&rows));
+                    }
                 } else {
-                    print!("{}", rat_bench::report::stats_table(&rows));
+                    let rows = rat_bench::report::trot_table(&kinds, rl_steps)?;
+                    if json {
+                        print_json(&rows);
+                    } else {
+                        print!("{}", rat_bench::report::markdown_table(&rows));
+                    }
                 }
                 return Ok(());
             }
-            let rows = rat_bench::report::trot_table(&kinds, rl_steps)?;
+            if policies != Path::new("models/policies") && !policies.is_dir() {
+                return Err(BenchError::Argument {
+                    arg: "--policies",
+                    message: format!("{} is not a directory", policies.display()),
+                });
+            }
+            let job = rat_bench::report::main_job(&rat_bench::report::MainJobConfig {
+                backends: kinds,
+                policies,
+                episodes,
+                rl_steps,
+                threads,
+                out: out.clone(),
+            })?;
             if json {
-                print_json(&rows);
+                print_json(&job);
             } else {
-                print!("{}", rat_bench::report::markdown_table(&rows));
+                print!("{}", rat_bench::report::main_job_summary(&job));
+                eprintln!(
+                    "rat-bench: reports written to {}/conformance and {}/transfer",
+                    out.display(),
+                    out.display()
+                );
             }
         }
         Command::Train {
@@ -267,6 +319,7 @@ fn run(cli: Cli) -> Result<(), BenchError> {
             out,
             action_space,
             config,
+            randomization,
             resume,
             checkpoint_every,
             max_updates,
@@ -275,10 +328,13 @@ fn run(cli: Cli) -> Result<(), BenchError> {
             let scene = Scene::shipped(&terrain)?;
             let mut env_spec = EnvSpec::shipped();
             env_spec.action_space = action_space;
-            let config = match &config {
+            let mut config = match &config {
                 Some(path) => PpoConfig::load(path)?,
                 None => PpoConfig::shipped(),
             };
+            if let Some(path) = &randomization {
+                config.randomization = rat_bench::train::load_randomization(path)?;
+            }
             if envs == 0 {
                 return Err(BenchError::Argument {
                     arg: "--envs",

@@ -1,4 +1,5 @@
-//! The main job's summary: the open-loop trot on every terrain and compiled backend.
+//! The main job (`rat-bench report`): conformance scenes, the open-loop trot and the shipped
+//! policies on every compiled engine and terrain, and the trot's own tables.
 
 use crate::backends::BackendKind;
 use crate::error::BenchError;
@@ -161,5 +162,140 @@ pub fn stats_table(rows: &[TrotStats]) -> String {
             r.mean_speed_mps
         ));
     }
+    s
+}
+
+/// What the main job (`rat-bench report`) runs.
+#[derive(Debug, Clone)]
+pub struct MainJobConfig {
+    /// Engines (every compiled one by default).
+    pub backends: Vec<BackendKind>,
+    /// Directory of shipped policies (`*/policy.json`); a missing directory means the trot alone.
+    pub policies: std::path::PathBuf,
+    /// Episodes per policy, engine and terrain (seeds `0..episodes`, evaluation start noise).
+    pub episodes: usize,
+    /// RL steps per episode (`None`: each policy's env spec, 200).
+    pub rl_steps: Option<u32>,
+    /// Worker threads for the transfer evaluation.
+    pub threads: usize,
+    /// Output directory: `conformance/` and `transfer/` are written under it.
+    pub out: std::path::PathBuf,
+}
+
+/// Both reports of the main job.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct MainJob {
+    /// The physics conformance report (written to `out/conformance`).
+    pub conformance: crate::conformance::ConformanceReport,
+    /// The transfer report: trot and shipped policies on every engine (written to `out/transfer`).
+    pub transfer: crate::transfer::TransferReport,
+    /// Wall time of the whole job (s).
+    pub wall_seconds: f64,
+}
+
+/// The main job: the conformance scenes, then the open-loop trot and every shipped policy on every
+/// engine and terrain; writes both reports (Markdown, JSON, SVG) under `cfg.out`.
+///
+/// # Errors
+/// [`BenchError`] when an engine cannot be built, a policy file is corrupt, an evaluation fails or
+/// a report cannot be written.
+pub fn main_job(cfg: &MainJobConfig) -> Result<MainJob, BenchError> {
+    let start = std::time::Instant::now();
+    if cfg.backends.is_empty() {
+        return Err(BenchError::Argument {
+            arg: "--backends",
+            message: "no engine selected".into(),
+        });
+    }
+    let conformance = crate::conformance::run(&cfg.backends)?;
+    crate::conformance::write(&cfg.out.join("conformance"), &conformance)?;
+    let mut policies = vec![crate::transfer::PolicySource::trot()];
+    if cfg.policies.is_dir() {
+        policies.extend(crate::transfer::discover_policies(&cfg.policies)?);
+    }
+    let tcfg = crate::transfer::TransferConfig {
+        policies,
+        backends: cfg.backends.clone(),
+        terrains: TerrainSpec::NAMES.iter().map(|s| s.to_string()).collect(),
+        episodes: cfg.episodes,
+        rl_steps: cfg.rl_steps,
+        threads: cfg.threads,
+    };
+    let (transfer, records, keys) = crate::transfer::evaluate(&tcfg)?;
+    crate::transfer::write(&cfg.out.join("transfer"), &transfer, &tcfg, &records, &keys)?;
+    Ok(MainJob {
+        conformance,
+        transfer,
+        wall_seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The main job's summary: one row per policy and engine, one column per terrain with the pass
+/// rate and mean forward distance (m), then the conformance figures per engine.
+pub fn main_job_summary(job: &MainJob) -> String {
+    let t = &job.transfer;
+    let mut s = format!(
+        "Policies x engines x terrains: pass rate / mean forward distance (m) over {} episodes (seeded start noise)\n\n| policy | engine |",
+        t.episodes
+    );
+    for terrain in &t.terrains {
+        s.push_str(&format!(" {terrain} |"));
+    }
+    s.push_str("\n|---|---|");
+    s.push_str(&"---:|".repeat(t.terrains.len()));
+    s.push('\n');
+    let mut rows: Vec<(&str, &str)> = vec![];
+    for c in &t.cells {
+        if !rows.contains(&(c.policy.as_str(), c.target_backend.as_str())) {
+            rows.push((c.policy.as_str(), c.target_backend.as_str()));
+        }
+    }
+    for (policy, engine) in rows {
+        s.push_str(&format!("| {policy} | {engine} |"));
+        for terrain in &t.terrains {
+            match t
+                .cells
+                .iter()
+                .find(|c| c.policy == policy && c.target_backend == engine && &c.terrain == terrain)
+            {
+                Some(c) => s.push_str(&format!(" {:.2} / {:.2} |", c.pass_rate, c.mean_distance_m)),
+                None => s.push_str(" - |"),
+            }
+        }
+        s.push('\n');
+    }
+    s.push_str(
+        "\n| engine | free fall | pendulum period | sliding box | energy drift at 2 ms | servo rise (ms) | overshoot | standing height (m) |\n|---|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for e in &job.conformance.engines {
+        let err = |scene: &str| {
+            e.comparisons
+                .iter()
+                .find(|c| c.scene == scene)
+                .map(|c| format!("{:+.2} %", 100.0 * c.relative_error))
+                .unwrap_or_else(|| "-".into())
+        };
+        let drift = e
+            .drift
+            .iter()
+            .find(|d| (d.timestep_s - 0.002).abs() < 1e-12)
+            .map(|d| format!("{:.2e}", d.energy_drift))
+            .unwrap_or_else(|| "-".into());
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {:.1} % | {:.4} |\n",
+            e.backend,
+            err("free_fall"),
+            err("pendulum"),
+            err("sliding_box"),
+            drift,
+            e.servo_step
+                .rise_time_s
+                .map(|t| format!("{:.1}", 1e3 * t))
+                .unwrap_or_else(|| "-".into()),
+            100.0 * e.servo_step.overshoot,
+            e.standing.height_m,
+        ));
+    }
+    s.push_str(&format!("\nWall time: {:.0} s\n", job.wall_seconds));
     s
 }

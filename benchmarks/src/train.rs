@@ -292,3 +292,56 @@ where
         files,
     })
 }
+
+/// Loads domain randomisation ranges from a TOML file (the fields of
+/// [`DomainRandomization`](rat_core::randomization::DomainRandomization); a field left out perturbs
+/// nothing) and checks them.
+///
+/// # Errors
+/// [`BenchError::Io`] if the file cannot be read, [`BenchError::Argument`] if it is not valid TOML
+/// for the ranges (unknown fields included), [`BenchError::Spec`] for an empty, negative or
+/// non-finite range.
+pub fn load_randomization(
+    path: &Path,
+) -> Result<rat_core::randomization::DomainRandomization, BenchError> {
+    let text = std::fs::read_to_string(path).map_err(|source| BenchError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let dr: rat_core::randomization::DomainRandomization =
+        toml::from_str(&text).map_err(|e| BenchError::Argument {
+            arg: "--randomization",
+            message: format!("{}: {e}", path.display()),
+        })?;
+    dr.validate()?;
+    Ok(dr)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_randomization_file_loads_and_bad_files_are_typed_errors() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let dr = load_randomization(&root.join("models/randomization.toml")).unwrap();
+        assert!(!dr.is_identity());
+        assert!(dr.mass_scale.low < 1.0 && dr.mass_scale.high > 1.0);
+        let dir = tempfile::tempdir().unwrap();
+        let bad = dir.path().join("bad.toml");
+        std::fs::write(&bad, "mass_scal = { low = 0.9, high = 1.1 }\n").unwrap();
+        match load_randomization(&bad) {
+            Err(BenchError::Argument { arg, message }) => {
+                assert_eq!(arg, "--randomization");
+                assert!(message.contains("mass_scal"), "{message}");
+            }
+            other => panic!("{other:?}"),
+        }
+        std::fs::write(&bad, "kp_scale = { low = 1.3, high = 0.7 }\n").unwrap();
+        assert!(matches!(load_randomization(&bad), Err(BenchError::Spec(_))));
+        assert!(matches!(
+            load_randomization(&dir.path().join("missing.toml")),
+            Err(BenchError::Io { .. })
+        ));
+    }
+}

@@ -52,8 +52,15 @@ impl PolicySource {
     pub fn load(path: &Path) -> Result<Self, BenchError> {
         let file = PolicyFile::load(path)?;
         let label = format!(
-            "ppo-{}-{}-s{}",
-            file.trained.backend, file.trained.terrain, file.trained.seed
+            "ppo-{}-{}-s{}{}",
+            file.trained.backend,
+            file.trained.terrain,
+            file.trained.seed,
+            if file.trained.config.randomization.is_identity() {
+                ""
+            } else {
+                "-dr"
+            }
         );
         Ok(PolicySource {
             label,

@@ -15,6 +15,7 @@
 
 use crate::error::ConfigError;
 use crate::mlp::Activation;
+use rat_core::randomization::DomainRandomization;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -51,6 +52,11 @@ pub struct PpoConfig {
     pub adam: AdamConfig,
     /// Running observation normalisation.
     pub obs_norm: ObsNormConfig,
+    /// Domain randomisation: every episode of every environment samples a perturbed robot,
+    /// terrain friction and IMU from these ranges (seeded by the episode seed) and rebuilds its
+    /// backend. The default (and an absent `[randomization]` table) perturbs nothing.
+    #[serde(default, skip_serializing_if = "DomainRandomization::is_identity")]
+    pub randomization: DomainRandomization,
 }
 
 /// Architecture of the Gaussian MLP policy (eq. 14) and its value network.
@@ -196,6 +202,13 @@ impl PpoConfig {
         positive("adam.epsilon", self.adam.epsilon)?;
         positive("obs_norm.clip", self.obs_norm.clip)?;
         positive("obs_norm.epsilon", self.obs_norm.epsilon)?;
+        self.randomization.validate().map_err(|e| {
+            ConfigError::invalid(
+                "randomization",
+                format!("{:?}", self.randomization),
+                e.to_string(),
+            )
+        })?;
         Ok(())
     }
 

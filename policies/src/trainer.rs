@@ -226,10 +226,11 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
             setup.seed,
         )?;
         let adam = Adam::new(policy.num_params(), c.adam);
-        let (pool, started) = EnvPool::start(
+        let (pool, started) = EnvPool::start_randomized(
             Arc::new(factory),
             &setup.scene,
             &setup.env_spec,
+            setup.config.randomization,
             setup.seed,
             setup.num_envs,
             None,
@@ -352,10 +353,11 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
                 reason: "malformed generator state".into(),
             })
         })?;
-        let (pool, started) = EnvPool::start(
+        let (pool, started) = EnvPool::start_randomized(
             Arc::new(factory),
             &setup.scene,
             &setup.env_spec,
+            setup.config.randomization,
             setup.seed,
             setup.num_envs,
             Some(ck.backend.clone()),

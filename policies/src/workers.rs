@@ -14,6 +14,13 @@
 //! own random stream (`STREAM_ENV0 + k` of the run seed, see [`rng`](crate::rng)); episode reset
 //! seeds are [`episode_seed`]`(seed, k, episode)`. No result depends on which thread finishes first.
 //!
+//! # Domain randomisation
+//!
+//! With a non-identity [`DomainRandomization`] ([`EnvPool::start_randomized`]) every reset samples
+//! a perturbed scene and IMU from the episode seed (salted), builds a fresh backend for it with the
+//! factory and a fresh env; episodes stay a function of (run seed, environment, episode number), so
+//! randomised training is as reproducible and resumable as plain training.
+//!
 //! # Resuming an episode
 //!
 //! Engine states are not serialisable in general, so an environment's [`EnvState`] stores its
@@ -29,6 +36,7 @@ use rand_chacha::ChaCha8Rng;
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
 use rat_core::error::BackendError;
+use rat_core::randomization::DomainRandomization;
 use rat_core::spec::{EnvSpec, Scene};
 use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;
@@ -189,6 +197,39 @@ impl<B: PhysicsBackend + 'static> EnvPool<B> {
     where
         F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
     {
+        Self::start_randomized(
+            factory,
+            scene,
+            env_spec,
+            DomainRandomization::default(),
+            seed,
+            num_envs,
+            expected_backend,
+            start,
+        )
+    }
+
+    /// [`EnvPool::start`] with domain randomisation: every episode's scene and IMU noise are
+    /// sampled from `randomization` with a salted episode seed, and its backend is rebuilt with
+    /// `factory` (see the [module docs](self)). The identity randomisation is [`EnvPool::start`].
+    ///
+    /// # Errors
+    /// As [`EnvPool::start`]; [`TrainError::Spec`] if a sampled scene is invalid.
+    #[allow(clippy::too_many_arguments)]
+    pub fn start_randomized<F>(
+        factory: Arc<F>,
+        scene: &Scene,
+        env_spec: &EnvSpec,
+        randomization: DomainRandomization,
+        seed: u64,
+        num_envs: usize,
+        expected_backend: Option<String>,
+        start: Start,
+    ) -> Result<(EnvPool<B>, Started), TrainError>
+    where
+        F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
+    {
+        randomization.validate()?;
         let states: Vec<Option<EnvState>> = match start {
             Start::Fresh => vec![None; num_envs],
             Start::Restore(s) => s.into_iter().map(Some).collect(),
@@ -206,7 +247,18 @@ impl<B: PhysicsBackend + 'static> EnvPool<B> {
             let handle = std::thread::Builder::new()
                 .name(format!("rat-env-{k}"))
                 .spawn(move || {
-                    worker_main(k, seed, f, scene, spec, expected, state, cmd_rx, reply_tx)
+                    worker_main(
+                        k,
+                        seed,
+                        f,
+                        scene,
+                        spec,
+                        randomization,
+                        expected,
+                        state,
+                        cmd_rx,
+                        reply_tx,
+                    )
                 })
                 .map_err(|e| TrainError::WorkerDied {
                     env: k,
@@ -337,11 +389,27 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
+/// A backend factory behind a trait object, for rebuilding randomised episodes.
+type DynFactory<B> = dyn Fn(&Scene) -> Result<B, BackendError> + Send + Sync;
+
+/// What a randomising slot rebuilds its env from at every reset.
+struct Randomizer<B> {
+    factory: Arc<DynFactory<B>>,
+    base: Scene,
+    spec: EnvSpec,
+    ranges: DomainRandomization,
+}
+
+/// Salt of the randomisation seed, so the sampled dynamics are independent of the reset noise
+/// drawn from the same episode seed.
+const RANDOMIZATION_SALT: u64 = 0x5EED_D0A1_2A4D_0415;
+
 /// One environment's episode bookkeeping inside its worker.
 struct Slot<B: PhysicsBackend> {
     k: usize,
     seed: u64,
     env: Env<B>,
+    randomizer: Option<Randomizer<B>>,
     rng: ChaCha8Rng,
     episode: u64,
     actions: Vec<f64>,
@@ -366,9 +434,24 @@ impl<B: PhysicsBackend> Slot<B> {
 
     /// Resets to the start of episode `self.episode`; returns the settling physics steps.
     fn reset(&mut self) -> Result<u64, TrainError> {
+        let episode_seed = episode_seed(self.seed, self.k, self.episode);
+        if let Some(r) = &self.randomizer {
+            let (scene, imu) = r.ranges.sample(
+                &r.base,
+                r.spec.episode.imu,
+                episode_seed ^ RANDOMIZATION_SALT,
+            )?;
+            let backend = (r.factory)(&scene).map_err(|source| TrainError::Backend {
+                env: self.k,
+                source,
+            })?;
+            let mut env = Env::new(backend, &scene, &r.spec)?;
+            env.set_imu_noise(imu)?;
+            self.env = env;
+        }
         let (obs, info) = self
             .env
-            .reset(episode_seed(self.seed, self.k, self.episode))
+            .reset(episode_seed)
             .map_err(|source| TrainError::Env {
                 env: self.k,
                 source,
@@ -514,6 +597,7 @@ fn worker_main<B, F>(
     factory: Arc<F>,
     scene: Scene,
     spec: EnvSpec,
+    randomization: DomainRandomization,
     expected_backend: Option<String>,
     state: Option<EnvState>,
     commands: Receiver<Command>,
@@ -537,10 +621,17 @@ fn worker_main<B, F>(
             ));
         }
         let env = Env::new(backend, &scene, &spec)?;
+        let randomizer = (!randomization.is_identity()).then(|| Randomizer {
+            factory: factory.clone() as Arc<DynFactory<B>>,
+            base: scene.clone(),
+            spec: spec.clone(),
+            ranges: randomization,
+        });
         let mut slot = Slot {
             k,
             seed,
             env,
+            randomizer,
             rng: stream(seed, STREAM_ENV0 + k as u64),
             episode: 0,
             actions: vec![],

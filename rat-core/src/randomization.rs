@@ -71,9 +71,10 @@ impl Range {
     }
 }
 
-/// Ranges of the per-episode perturbations. The default perturbs nothing.
+/// Ranges of the per-episode perturbations. The default perturbs nothing; a field left out of a
+/// serialised table keeps its default.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct DomainRandomization {
     /// Factor on every mass (the centre of mass and inertia shapes stay).
     pub mass_scale: Range,
