@@ -1,5 +1,5 @@
 //! The CLI's library on the default backend: rollouts, the step benchmark and the main job's
-//! trot table.
+//! trot table, and the main job itself (both reports).
 #![cfg(feature = "rapier")]
 
 use rat_bench::report::{markdown_table, trot_table};
@@ -63,4 +63,76 @@ fn the_main_job_tabulates_every_terrain() {
     let table = markdown_table(&rows);
     assert_eq!(table.lines().count(), 2 + rows.len());
     assert!(table.contains("| rapier | planks | trot |"));
+}
+
+#[test]
+fn the_main_job_writes_both_reports_with_the_trot_and_the_shipped_policies() {
+    use rat_bench::report::{MainJobConfig, main_job, main_job_summary};
+    let out = tempfile::tempdir().unwrap();
+    let policies = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/policies");
+    let job = main_job(&MainJobConfig {
+        backends: vec![BackendKind::Rapier],
+        policies: policies.clone(),
+        episodes: 1,
+        rl_steps: Some(8),
+        threads: 2,
+        out: out.path().to_path_buf(),
+    })
+    .unwrap();
+    for f in [
+        "conformance/report.md",
+        "conformance/report.json",
+        "transfer/report.md",
+        "transfer/report.json",
+    ] {
+        assert!(out.path().join(f).is_file(), "{f} missing");
+    }
+    // Every policy (trot + shipped) on every terrain, 1 episode of 8 RL steps each.
+    let shipped = if policies.is_dir() {
+        rat_bench::transfer::discover_policies(&policies)
+            .unwrap()
+            .len()
+    } else {
+        0
+    };
+    assert_eq!(
+        job.transfer.cells.len(),
+        (1 + shipped) * TerrainSpec::NAMES.len()
+    );
+    let flat_trot = job
+        .transfer
+        .cells
+        .iter()
+        .find(|c| c.policy == "trot" && c.terrain == "flat")
+        .unwrap();
+    // 8 clusters of 47 x 2 ms (one gait period, 0.752 s) at the twin's ~0.1 m/s: 7.5 cm
+    // measured; neither standing still or backwards nor a runaway.
+    assert!(
+        (0.04..0.2).contains(&flat_trot.mean_distance_m),
+        "{} m",
+        flat_trot.mean_distance_m
+    );
+    let rapier = &job.conformance.engines[0];
+    assert_eq!(rapier.backend, "rapier");
+    let summary = main_job_summary(&job);
+    assert!(summary.contains("| trot | rapier |"), "{summary}");
+    assert!(summary.contains("| rapier | +0.20 % |"), "{summary}");
+}
+
+#[test]
+fn the_main_job_refuses_a_corrupt_policy_file() {
+    use rat_bench::report::{MainJobConfig, main_job};
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("bad")).unwrap();
+    std::fs::write(dir.path().join("bad/policy.json"), b"{\"env_spec\": 3").unwrap();
+    let err = main_job(&MainJobConfig {
+        backends: vec![BackendKind::Rapier],
+        policies: dir.path().to_path_buf(),
+        episodes: 1,
+        rl_steps: Some(2),
+        threads: 1,
+        out: dir.path().join("out"),
+    })
+    .unwrap_err();
+    assert!(matches!(err, BenchError::Checkpoint(_)), "{err:?}");
 }
