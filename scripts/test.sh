@@ -5,4 +5,4 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$root/scripts/setup-venv.sh"
 cd "$root"
-exec cargo test --workspace --all-features "$@"
+exec cargo test --workspace --all-features --no-fail-fast "$@"

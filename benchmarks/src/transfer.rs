@@ -183,6 +183,8 @@ pub struct TransferReport {
     pub cells: Vec<CellMetrics>,
     /// A short reading of the results.
     pub reading: Vec<String>,
+    /// Policies evaluated both without and with domain randomisation (labels `X` and `X-dr`).
+    pub randomization: Vec<RandomizationPair>,
     /// Wall time of the evaluation (s).
     pub wall_seconds: f64,
 }
@@ -454,10 +456,72 @@ pub fn evaluate(cfg: &TransferConfig) -> Result<Evaluation, BenchError> {
         episodes: cfg.episodes,
         init_noise: noise,
         reading: reading(&cells),
+        randomization: randomization_pairs(&cells),
         cells,
         wall_seconds: t0.elapsed().as_secs_f64(),
     };
     Ok((report, records, keys))
+}
+
+/// One policy trained without (`X`) and with (`X-dr`) domain randomisation, compared on one other
+/// engine, on the terrain it was trained on.
+#[derive(Debug, Clone, Serialize)]
+pub struct RandomizationPair {
+    /// The plain policy's label (`X`).
+    pub policy: String,
+    /// Engine both were trained on.
+    pub source_backend: String,
+    /// Engine evaluated on.
+    pub target_backend: String,
+    /// Terrain both were trained and evaluated on.
+    pub terrain: String,
+    /// Mean forward distance on the source engine without / with randomisation (m).
+    pub source_distance_m: [f64; 2],
+    /// Pass rate on the source engine without / with randomisation.
+    pub source_pass_rate: [f64; 2],
+    /// Distance retention on the target engine without / with randomisation.
+    pub distance_retention: [Option<f64>; 2],
+    /// Pass rate on the target engine without / with randomisation.
+    pub target_pass_rate: [f64; 2],
+}
+
+/// Pairs of policies `X` / `X-dr` (see [`RandomizationPair`]) on every engine other than their
+/// source, on their training terrain.
+pub fn randomization_pairs(cells: &[CellMetrics]) -> Vec<RandomizationPair> {
+    let mut out = vec![];
+    let find = |policy: &str, engine: &str, terrain: &str| {
+        cells
+            .iter()
+            .find(|c| c.policy == policy && c.target_backend == engine && c.terrain == terrain)
+    };
+    for plain in cells.iter().filter(|c| {
+        c.source_backend
+            .as_deref()
+            .is_some_and(|s| s != c.target_backend)
+            && c.train_terrain.as_deref() == Some(c.terrain.as_str())
+            && !c.policy.ends_with("-dr")
+    }) {
+        let src = plain.source_backend.clone().unwrap_or_default();
+        let dr_label = format!("{}-dr", plain.policy);
+        let (Some(dr), Some(plain_src), Some(dr_src)) = (
+            find(&dr_label, &plain.target_backend, &plain.terrain),
+            find(&plain.policy, &src, &plain.terrain),
+            find(&dr_label, &src, &plain.terrain),
+        ) else {
+            continue;
+        };
+        out.push(RandomizationPair {
+            policy: plain.policy.clone(),
+            source_backend: src,
+            target_backend: plain.target_backend.clone(),
+            terrain: plain.terrain.clone(),
+            source_distance_m: [plain_src.mean_distance_m, dr_src.mean_distance_m],
+            source_pass_rate: [plain_src.pass_rate, dr_src.pass_rate],
+            distance_retention: [plain.distance_retention, dr.distance_retention],
+            target_pass_rate: [plain.pass_rate, dr.pass_rate],
+        });
+    }
+    out
 }
 
 /// The report's reading: which engine pairs transfer, which terrains break transfer.
@@ -558,6 +622,50 @@ pub fn reading(cells: &[CellMetrics]) -> Vec<String> {
             ));
         }
     }
+    // Domain randomisation: mean cross-engine retention without and with it.
+    let pairs = randomization_pairs(cells);
+    if !pairs.is_empty() {
+        let avg = |k: usize| {
+            mean(
+                &pairs
+                    .iter()
+                    .filter_map(|p| p.distance_retention[k])
+                    .collect::<Vec<_>>(),
+            )
+        };
+        let pass = |k: usize| {
+            mean(
+                &pairs
+                    .iter()
+                    .map(|p| p.target_pass_rate[k])
+                    .collect::<Vec<_>>(),
+            )
+        };
+        let src = |k: usize| {
+            mean(
+                &pairs
+                    .iter()
+                    .map(|p| p.source_distance_m[k])
+                    .collect::<Vec<_>>(),
+            )
+        };
+        let kept = pairs
+            .iter()
+            .filter(|p| p.distance_retention[1].is_some_and(|r| r >= 0.8))
+            .count();
+        out.push(format!(
+            "Domain randomisation ({} policy/engine pairs): cross-engine distance retention {:.0} % without, {:.0} % with; pass rate on the other engines {:.2} without, {:.2} with; distance on the training engine {:.2} m without, {:.2} m with. {} of {} randomised pairs keep at least 80 % of the distance.",
+            pairs.len(),
+            100.0 * avg(0),
+            100.0 * avg(1),
+            pass(0),
+            pass(1),
+            src(0),
+            src(1),
+            kept,
+            pairs.len()
+        ));
+    }
     out
 }
 
@@ -582,6 +690,25 @@ pub fn markdown(r: &TransferReport) -> String {
     s.push_str("## Reading\n\n");
     for line in &r.reading {
         s.push_str(&format!("- {line}\n"));
+    }
+    if !r.randomization.is_empty() {
+        s.push_str("\n## With and without domain randomisation\n\nEach policy `X` against `X-dr` (same engine, terrain, seed, config and RL steps; trained with `--randomization`), on the terrain both were trained on. Pairs: without / with.\n\n| policy | terrain | engine | distance on source (m) | pass on source | retention | pass here |\n|---|---|---|---:|---:|---:|---:|\n");
+        for p in &r.randomization {
+            s.push_str(&format!(
+                "| {} | {} | {} | {:.2} / {:.2} | {:.2} / {:.2} | {} / {} | {:.2} / {:.2} |\n",
+                p.policy,
+                p.terrain,
+                p.target_backend,
+                p.source_distance_m[0],
+                p.source_distance_m[1],
+                p.source_pass_rate[0],
+                p.source_pass_rate[1],
+                fmt_opt(p.distance_retention[0], 2),
+                fmt_opt(p.distance_retention[1], 2),
+                p.target_pass_rate[0],
+                p.target_pass_rate[1]
+            ));
+        }
     }
     s.push_str("\nRetention and trajectory figures compare each engine with the policy's reference engine (where it was trained; MuJoCo, the paper's engine, for the trot) on the same seeds. Cost of transport is the servos' positive mechanical work over m g d.\n");
     for t in &r.terrains {
@@ -786,5 +913,56 @@ mod tests {
     fn terrains_parse() {
         assert_eq!(parse_terrains("all").unwrap().len(), 5);
         assert!(parse_terrains("planks,lava").is_err());
+    }
+
+    fn cell(policy: &str, target: &str, terrain: &str, dist: f64, pass: f64) -> CellMetrics {
+        CellMetrics {
+            policy: policy.into(),
+            source_backend: Some("mujoco".into()),
+            train_terrain: Some("planks".into()),
+            target_backend: target.into(),
+            terrain: terrain.into(),
+            episodes: 10,
+            pass_rate: pass,
+            fall_rate: 1.0 - pass,
+            divergence_rate: 0.0,
+            mean_distance_m: dist,
+            std_distance_m: 0.1,
+            mean_speed_mps: dist / 18.8,
+            cost_of_transport: None,
+            distance_retention: Some(dist / if policy.ends_with("-dr") { 2.0 } else { 3.0 }),
+            rms_position_vs_reference_m: None,
+            imu_velocity_correlation: None,
+            imu_gyro_correlation: None,
+            reference_backend: "mujoco".into(),
+        }
+    }
+
+    #[test]
+    fn randomization_pairs_match_plain_and_dr_policies_on_their_own_terrain() {
+        let p = "ppo-mujoco-planks-s0";
+        let d = "ppo-mujoco-planks-s0-dr";
+        let cells = vec![
+            cell(p, "mujoco", "planks", 3.0, 0.9),
+            cell(p, "rapier", "planks", 1.5, 0.5),
+            cell(p, "rapier", "flat", 2.0, 1.0),
+            cell(d, "mujoco", "planks", 2.0, 0.8),
+            cell(d, "rapier", "planks", 1.8, 0.7),
+            // A policy without a randomised twin is left out.
+            cell("ppo-mujoco-planks-s1", "rapier", "planks", 1.0, 0.1),
+        ];
+        let pairs = randomization_pairs(&cells);
+        assert_eq!(pairs.len(), 1, "{pairs:?}");
+        let q = &pairs[0];
+        assert_eq!(
+            (q.policy.as_str(), q.target_backend.as_str()),
+            (p, "rapier")
+        );
+        assert_eq!(q.source_distance_m, [3.0, 2.0]);
+        assert_eq!(q.source_pass_rate, [0.9, 0.8]);
+        assert_eq!(q.target_pass_rate, [0.5, 0.7]);
+        assert_eq!(q.distance_retention, [Some(0.5), Some(0.9)]);
+        let text = reading(&cells).join("\n");
+        assert!(text.contains("retention 50 % without, 90 % with"), "{text}");
     }
 }

@@ -87,31 +87,38 @@
 //! servo and is the only mode that walks like it, so it is the default.
 //!
 //! # Differences from MuJoCo
-//! With the shipped spec the open-loop trot (200 RL steps) gives, Bullet against MuJoCo (forward
-//! distance): flat 1.94 / 2.13 m, uphill 1.58 / 1.62 m, logs 1.05 / 0.87 m, planks 0.35 (falls at
-//! the first plank) / 0.96 m, stairs 0.41 / 1.31 m. The joints follow the same trajectories (RMS
-//! 0.02 rad apart) and the trunk pitches alike (-0.098 / -0.096 rad on flat); the feet stay on the
-//! ground longer in Bullet (duty 47/47/85/85 % against 36/37/73/71 %, LF/RF/LH/RH): Bullet's
-//! contacts are rigid, MuJoCo's soft (its default `solref` 0.02 s). The contact model is the
-//! difference: giving the robot's Bullet contacts a compliance of 300 N/m, 8 N s/m
-//! ([`ContactCompliance`], off by default; about MuJoCo's default for a quarter of the robot's
-//! mass) gives 2.136 m on flat, MuJoCo's figure, but then the robot falls on the slope at 0.65 m;
-//! under sequential impulse the same compliance raises flat from 1.05 to 1.69 m, and lower foot
-//! friction speeds the trot up too (1.0 instead of 1.4: +30 %): feet that touch down early drag.
-//! The spec fixes neither contact compliance nor solver, so each engine keeps its own; the spec
-//! could carry a contact compliance every engine applies.
+//! With the shipped spec (the lumped tail lying on the ground, `position_m = [-0.175, 0, -0.059]`)
+//! the open-loop trot (200 RL steps, seed 0, `rat-bench rollout --backend B --terrain T --policy
+//! trot`) gives, Bullet against MuJoCo (forward distance): flat 2.288 m at 0.122 m/s / 3.616 m at
+//! 0.192 m/s, uphill 1.401 m then a fall / 2.895 m, planks 1.688 m passed / 0.341 m (falls at the
+//! first plank), logs 1.677 m passed / 0.673 m (falls), stairs 1.444 m passed / 0.416 m (falls).
+//! So Bullet meets the flat part of the authors' pattern and not the rest (the test
+//! `tests/trot.rs` keeps the rest as an ignored target). The servos agree (conformance: the LF
+//! knee's 0.3 rad step rises in 16.0 ms with 41.7 % overshoot in both) and the joints follow the
+//! same trajectories; contact is the difference. Bullet's contacts are rigid, MuJoCo's soft (its
+//! default `solref` 0.02 s): in Bullet the tail capsule carries the rear (hind-foot duty 33-39 %
+//! instead of 70-80 %) and slides over the 1 cm edges, as it does in Rapier (see
+//! `backends/rapier/README.md`). Giving the robot's Bullet contacts a compliance of 300 N/m,
+//! 8 N s/m ([`ContactCompliance`], off by default; about MuJoCo's default for a quarter of the
+//! robot's mass) brought flat to MuJoCo's figure before the tail was lowered, but made the robot
+//! fall on the slope; the spec fixes neither contact compliance nor solver, so each engine keeps
+//! its own, and the differences are reported (`rat-bench report`, `reports/transfer/`).
 //!
-//! The open-loop trot is sensitive: its heading drifts (the trunk ends 0.5 m sideways on flat)
-//! and small perturbations change the drift. Runs are bit-identical for the same settings, but the
-//! solver's fallback iterations move the figures (`examples/terrain-sweep.rs --iterations N`): flat
-//! 2.03 / 1.94 / 1.40 / 2.23 m and uphill 0.81 (falls) / 1.58 / 1.20 / 1.66 m at 100 / 200 / 300
-//! / 500 iterations; the obstacle courses are never passed. 200 is the default because it was the
-//! smallest count at which the sequential-impulse motors converged (measured before the pattern).
+//! The open-loop trot is sensitive: its heading drifts and small perturbations change the
+//! outcome on obstacles; under the evaluation start noise (2 mm, 0.02 rad yaw, 0.01 rad per joint)
+//! Bullet passes planks in 2 of 5 episodes and MuJoCo in 3 of 5. Runs are bit-identical for the
+//! same settings, but the solver's fallback iterations move the figures
+//! (`examples/terrain-sweep.rs --iterations N`).
 //!
-//! With the lumped tail lowered to the ground (`position_m = [-0.175, 0, -0.059]`, the change the
-//! MuJoCo backend's branch proposes) Bullet trots faster on flat (2.73 m, 0.145 m/s) but falls on
-//! the slope at 0.78 m and passes logs and stairs: the tail then carries the trunk in Bullet's
-//! rigid contact (hind feet duty 33-39 % instead of 70-80 %).
+//! # Step cost
+//! `rat-bench bench-step --backend pybullet --terrain flat --json` (thread CPU time): raw
+//! `stepSimulation` 13.2k steps/s, env steps 9.0k steps/s, `overhead_ratio` 1.46. The raw step
+//! lets Bullet's own motors hold the last targets; the env step runs the emulated servo (joint
+//! states read back and torques sent every step) and reads the IMU and contacts: that is
+//! pybullet's own API work, not the binding's. The Rust-to-Python layer itself costs nothing
+//! measurable: `cargo run --release -p rat-pybullet --example layer-cost` drives the same calls
+//! from Rust and from a pure Python loop in the same interpreter, interleaved: median -1.5 % for
+//! the full step and -1.8 % for the bare step (Rust slightly faster).
 #![warn(missing_docs)]
 
 mod backend;

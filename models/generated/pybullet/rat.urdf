@@ -6,9 +6,9 @@
 <robot name="rat-twin">
   <link name="trunk">
     <inertial>
-      <origin xyz="-0.0326804697157 0 -0.00127317676143" rpy="0 -0.0163298035931 0"/>
+      <origin xyz="-0.0326804697157 0 -0.00300525339926" rpy="0 -0.112027073575 0"/>
       <mass value="0.3236"/>
-      <inertia ixx="0.0000849556834933" ixy="0" ixz="0" iyy="0.000937930845977" iyz="0" izz="0.000938494681403"/>
+      <inertia ixx="0.000105312993114" ixy="0" ixz="0" iyy="0.000968602285872" iyz="0" izz="0.000948808811677"/>
     </inertial>
     <visual name="torso">
       <origin xyz="0 0 0" rpy="0 0 0"/>
@@ -43,11 +43,11 @@
       <geometry><box size="0.03 0.06 0.024"/></geometry>
     </collision>
     <visual name="tail">
-      <origin xyz="-0.175 0 0" rpy="0 1.57079632679 0"/>
+      <origin xyz="-0.175 0 -0.059" rpy="0 1.57079632679 0"/>
       <geometry><capsule radius="0.003" length="0.144"/></geometry>
     </visual>
     <collision name="tail">
-      <origin xyz="-0.175 0 0" rpy="0 1.57079632679 0"/>
+      <origin xyz="-0.175 0 -0.059" rpy="0 1.57079632679 0"/>
       <geometry><capsule radius="0.003" length="0.144"/></geometry>
     </collision>
     <visual name="LF_servo1">
