@@ -58,6 +58,7 @@ fn main() -> ExitCode {
         checkpoint_every: 1,
         max_updates: None,
         progress: true,
+        snapshot_every: None,
     };
     let params = TreadmillParams {
         load,

@@ -85,6 +85,16 @@ pub enum BenchError {
         /// The missing checkpoint.
         checkpoint: PathBuf,
     },
+    /// A `progress.csv` lacks a column or holds a malformed value.
+    #[error("{path}, line {line}: {message}")]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
     /// The training curve could not be drawn.
     #[error("cannot draw {path}: {message}")]
     Plot {
@@ -104,7 +114,10 @@ impl BenchError {
             | BenchError::Argument { .. }
             | BenchError::RunExists { .. }
             | BenchError::NothingToResume { .. } => 2,
-            BenchError::Config(_) | BenchError::Checkpoint(_) | BenchError::Plot { .. } => 3,
+            BenchError::Config(_)
+            | BenchError::Checkpoint(_)
+            | BenchError::Plot { .. }
+            | BenchError::Csv { .. } => 3,
             BenchError::Train(t) => match t {
                 TrainError::Config(_)
                 | TrainError::Spec(_)

@@ -4,7 +4,10 @@
 
 pub mod backends;
 pub mod conformance;
+pub mod curves;
 pub mod error;
+pub mod evaluate;
+pub mod gait;
 pub mod plot;
 pub mod report;
 pub mod run;

@@ -98,7 +98,86 @@ enum Command {
         /// Stop after N updates of this session (resume later with --resume).
         #[arg(long)]
         max_updates: Option<u64>,
+        /// Also save the policy as snapshots/policy-<rl_steps>.json at every multiple of N RL steps
+        /// (the first update reaching it), for `rat-bench evaluate DIR`.
+        #[arg(long)]
+        snapshot_every: Option<u64>,
         /// Print one JSON summary on stdout (the progress bar stays on stderr).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Evaluate policies deterministically over seeds 0..N with the evaluation start noise: pass
+    /// and fall rates, distance, return, and the obstacle crossing time (planks, logs).
+    Evaluate {
+        /// Physics backend.
+        #[arg(long, default_value = "mujoco")]
+        backend: String,
+        /// Terrain.
+        #[arg(long)]
+        terrain: String,
+        /// Episodes per policy (seeds 0..N).
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// RL steps per episode (default: the policy's env spec, 200).
+        #[arg(long)]
+        rl_steps: Option<u32>,
+        /// Worker threads.
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Print JSON (with every episode) instead of the table.
+        #[arg(long)]
+        json: bool,
+        /// `trot`, policy files, or training directories (their snapshots and final policy).
+        #[arg(required = true)]
+        policies: Vec<String>,
+    },
+    /// Trace one episode of each policy and draw the foot end points in the world and hip frames
+    /// with the terrain profile (the paper's Fig. 9 and 10).
+    Gait {
+        /// Physics backend.
+        #[arg(long, default_value = "mujoco")]
+        backend: String,
+        /// Terrain.
+        #[arg(long, default_value = "planks")]
+        terrain: String,
+        /// Reset seed (with the evaluation start noise).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// `LABEL=POLICY` pairs, POLICY being `trot` or a policy file.
+        #[arg(required = true)]
+        policies: Vec<String>,
+    },
+    /// Aggregate training runs over seeds into one SVG chart (mean +- std per series) and print the
+    /// convergence table (steps to reach a fraction of the final value).
+    Curves {
+        /// A series: `LABEL=DIR[,DIR...]`, one training directory per seed (repeatable).
+        #[arg(long = "series", required = true)]
+        series: Vec<String>,
+        /// The step column of progress.csv (`rl_steps`, `physics_steps`, `wall_seconds`).
+        #[arg(long, default_value = "rl_steps")]
+        x: String,
+        /// The metric column (`mean_return`, `mean_distance_m`, `pass_rate`, ...).
+        #[arg(long, default_value = "mean_return")]
+        y: String,
+        /// Chart title.
+        #[arg(long, default_value = "Training curves")]
+        title: String,
+        /// Y axis label (default: the column name).
+        #[arg(long)]
+        y_label: Option<String>,
+        /// Fraction of the final value for the convergence table.
+        #[arg(long, default_value_t = 0.9)]
+        fraction: f64,
+        /// Also report the steps at which each series first reaches this absolute value.
+        #[arg(long)]
+        target: Option<f64>,
+        /// Output SVG.
+        #[arg(long)]
+        out: PathBuf,
+        /// Print the convergence figures as JSON instead of a table.
         #[arg(long)]
         json: bool,
     },
@@ -270,6 +349,7 @@ fn run(cli: Cli) -> Result<(), BenchError> {
             resume,
             checkpoint_every,
             max_updates,
+            snapshot_every,
             json,
         } => {
             let scene = Scene::shipped(&terrain)?;
@@ -299,6 +379,7 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                 checkpoint_every,
                 max_updates,
                 progress: true,
+                snapshot_every,
             };
             let kind = BackendKind::parse_compiled(&backend)?;
             let summary: TrainSummary =
@@ -329,6 +410,122 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                     summary.files.policy.display()
                 );
             }
+        }
+        Command::Evaluate {
+            backend,
+            terrain,
+            episodes,
+            rl_steps,
+            threads,
+            json,
+            policies,
+        } => {
+            if episodes == 0 {
+                return Err(BenchError::Argument {
+                    arg: "--episodes",
+                    message: "must be at least 1".into(),
+                });
+            }
+            let list = rat_bench::evaluate::expand_policies(&policies)?;
+            let cfg = rat_bench::evaluate::EvalConfig {
+                backend: BackendKind::parse_compiled(&backend)?,
+                terrain,
+                episodes,
+                rl_steps,
+                threads,
+            };
+            let rows = rat_bench::evaluate::evaluate(&list, &cfg)?;
+            if json {
+                print_json(&rows);
+            } else {
+                print!("{}", rat_bench::evaluate::markdown(&rows));
+            }
+        }
+        Command::Gait {
+            backend,
+            terrain,
+            seed,
+            out,
+            policies,
+        } => {
+            let kind = BackendKind::parse_compiled(&backend)?;
+            let mut traces = vec![];
+            for p in &policies {
+                let (label, path) = p.split_once('=').ok_or_else(|| BenchError::Argument {
+                    arg: "POLICIES",
+                    message: format!("`{p}`: expected LABEL=POLICY"),
+                })?;
+                let policy = rat_bench::evaluate::expand_policies(&[path.to_string()])?
+                    .pop()
+                    .ok_or_else(|| BenchError::UnknownPolicy(path.to_string()))?;
+                traces.push(rat_bench::gait::trace_policy(
+                    kind, &terrain, &policy, label, seed,
+                )?);
+            }
+            for f in rat_bench::gait::write_figures(&out, &terrain, &traces)? {
+                println!("{}", f.display());
+            }
+            for t in &traces {
+                let e = &t.episode;
+                println!(
+                    "{}: distance {:.3} m, passed {}, fell {}, crossing {}",
+                    t.label,
+                    e.distance_m,
+                    e.passed,
+                    e.fell,
+                    e.crossing
+                        .map(|c| format!(
+                            "first touch {:.2} s, last touch {:.2} s, crossing {}",
+                            c.first_touch_s,
+                            c.last_touch_s,
+                            c.crossing_s
+                                .map(|x| format!("{x:.2} s"))
+                                .unwrap_or_else(|| "-".into())
+                        ))
+                        .unwrap_or_else(|| "-".into())
+                );
+            }
+        }
+        Command::Curves {
+            series,
+            x,
+            y,
+            title,
+            y_label,
+            fraction,
+            target,
+            out,
+            json,
+        } => {
+            if !(fraction > 0.0 && fraction <= 1.0) {
+                return Err(BenchError::Argument {
+                    arg: "--fraction",
+                    message: format!("{fraction} is not in (0, 1]"),
+                });
+            }
+            let parsed = series
+                .iter()
+                .map(|s| rat_bench::curves::parse_series_arg(s))
+                .collect::<Result<Vec<_>, _>>()?;
+            let aggs = rat_bench::curves::load_series(&parsed, &x, &y)?;
+            let x_label = x.replace('_', " ");
+            rat_bench::curves::write_chart(
+                &out,
+                &title,
+                &x_label,
+                y_label.as_deref().unwrap_or(&y),
+                &aggs,
+            )?;
+            let conv: Vec<_> = aggs
+                .iter()
+                .map(|a| rat_bench::curves::convergence(a, fraction, target))
+                .collect();
+            if json {
+                print_json(&conv);
+            } else {
+                print!("{}", rat_bench::curves::markdown(&conv, &x_label));
+            }
+            eprintln!("rat-bench: chart written to {}", out.display());
         }
         Command::Transfer {
             policies,

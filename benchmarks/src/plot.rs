@@ -163,6 +163,28 @@ fn bounds(series: &[Series]) -> (f64, f64, f64, f64) {
     (b.0 - px, b.1 + px, b.2 - py, b.3 + py)
 }
 
+/// An axis tick label: `150k` / `1.5M` for large values, otherwise at most 4 decimals with trailing
+/// zeros dropped.
+pub fn tick_label(v: &f64) -> String {
+    let a = v.abs();
+    if a >= 1e6 {
+        format!("{}M", trim(format!("{:.2}", v / 1e6)))
+    } else if a >= 1e4 {
+        format!("{}k", trim(format!("{:.1}", v / 1e3)))
+    } else {
+        trim(format!("{v:.4}"))
+    }
+}
+
+fn trim(s: String) -> String {
+    if s.contains('.') {
+        let t = s.trim_end_matches('0').trim_end_matches('.');
+        if t == "-0" { "0".into() } else { t.to_string() }
+    } else {
+        s
+    }
+}
+
 /// A line chart of several series (with optional bands) as SVG text.
 ///
 /// # Errors
@@ -190,6 +212,8 @@ pub fn lines_svg(
             .configure_mesh()
             .x_desc(x_label)
             .y_desc(y_label)
+            .x_label_formatter(&tick_label)
+            .y_label_formatter(&tick_label)
             .draw()
             .map_err(|x| e(&x))?;
         for (i, s) in series.iter().enumerate() {
@@ -353,6 +377,16 @@ mod tests {
             collect_seconds: 0.0,
             update_seconds: 0.0,
         }
+    }
+
+    #[test]
+    fn tick_labels_are_short() {
+        assert_eq!(tick_label(&150000.0), "150k");
+        assert_eq!(tick_label(&2_500_000.0), "2.5M");
+        assert_eq!(tick_label(&20000.0), "20k");
+        assert_eq!(tick_label(&0.055), "0.055");
+        assert_eq!(tick_label(&-0.00001), "0");
+        assert_eq!(tick_label(&3.0), "3");
     }
 
     #[test]

@@ -43,6 +43,10 @@ pub struct TrainOptions {
     pub max_updates: Option<u64>,
     /// Draw the progress bar on stderr (hidden anyway when stderr is not a terminal).
     pub progress: bool,
+    /// Also save the policy as `snapshots/policy-<rl_steps>.json` after the first update that
+    /// reaches each multiple of this many RL steps (`None`: no snapshots), for evaluating the run
+    /// at its checkpoints (`rat-bench evaluate DIR`).
+    pub snapshot_every: Option<u64>,
 }
 
 /// The files of a training directory.
@@ -56,6 +60,8 @@ pub struct TrainFiles {
     pub progress_csv: PathBuf,
     /// The training curve.
     pub curve_svg: PathBuf,
+    /// The directory of policy snapshots (`--snapshot-every`).
+    pub snapshots: PathBuf,
 }
 
 impl TrainFiles {
@@ -66,7 +72,13 @@ impl TrainFiles {
             policy: dir.join("policy.json"),
             progress_csv: dir.join("progress.csv"),
             curve_svg: dir.join("curve.svg"),
+            snapshots: dir.join("snapshots"),
         }
+    }
+
+    /// The policy snapshot after `rl_steps` RL steps.
+    pub fn snapshot(&self, rl_steps: u64) -> PathBuf {
+        self.snapshots.join(format!("policy-{rl_steps:09}.json"))
     }
 }
 
@@ -182,6 +194,12 @@ where
     B: PhysicsBackend + 'static,
     F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
 {
+    if opts.snapshot_every == Some(0) {
+        return Err(BenchError::Argument {
+            arg: "--snapshot-every",
+            message: "must be at least 1".into(),
+        });
+    }
     if opts.checkpoint_every == 0 {
         return Err(BenchError::Argument {
             arg: "--checkpoint-every",
@@ -249,6 +267,19 @@ where
         session_updates += 1;
         dirty = true;
         let steps = trainer.counters().rl_steps;
+        if let Some(every) = opts.snapshot_every {
+            let before = steps - trainer.rl_steps_per_update();
+            if steps / every > before / every {
+                let path = files.snapshot(steps);
+                if let Some(dir) = path.parent() {
+                    std::fs::create_dir_all(dir).map_err(|source| BenchError::Io {
+                        path: dir.display().to_string(),
+                        source,
+                    })?;
+                }
+                trainer.policy_file().save(&path)?;
+            }
+        }
         let rate = (steps - start.rl_steps) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
         bar.set_position(steps.min(opts.rl_steps));
         bar.set_message(format!("{rate:.0} steps/s, mean return {ret}"));

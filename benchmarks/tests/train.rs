@@ -37,6 +37,7 @@ fn opts(out: &Path, rl_steps: u64) -> TrainOptions {
         checkpoint_every: 1,
         max_updates: None,
         progress: false,
+        snapshot_every: None,
     }
 }
 

@@ -34,6 +34,7 @@ fn run(out: &Path, max_updates: Option<u64>, resume: bool) -> Result<TrainSummar
         checkpoint_every: 1,
         max_updates,
         progress: false,
+        snapshot_every: None,
     };
     let kind = BackendKind::parse_compiled("mujoco")?;
     with_backend_factory!(kind, |factory| train(setup(), factory, &opts))

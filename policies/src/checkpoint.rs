@@ -40,6 +40,7 @@ use crate::adam::Adam;
 use crate::config::PpoConfig;
 use crate::error::CheckpointError;
 use crate::gaussian::{GaussianMlp, PolicyState};
+use crate::reward_norm::RewardScaler;
 use crate::rng::RngState;
 use crate::trainer::{Counters, ProgressRow};
 use crate::workers::{EnvState, EpisodeRecord};
@@ -289,6 +290,9 @@ pub struct Checkpoint {
     pub history: Vec<ProgressRow>,
     /// Wall-clock time of training so far, over all sessions (s).
     pub wall_seconds: f64,
+    /// Reward scaling state, when `config.reward_norm` is enabled (absent in older checkpoints).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reward_scaler: Option<RewardScaler>,
 }
 
 impl Checkpoint {
@@ -306,6 +310,10 @@ impl Checkpoint {
             check_finite("episode return", &[e.episode_return])?;
         }
         check_finite("wall seconds", &[self.wall_seconds])?;
+        if let Some(r) = &self.reward_scaler {
+            check_finite("reward scaler returns", &r.returns)?;
+            check_finite("reward scaler statistics", &[r.mean, r.var, r.count])?;
+        }
         atomic_write(path.as_ref(), &encode(CHECKPOINT_FORMAT, self, false))
     }
 
@@ -400,6 +408,48 @@ impl Checkpoint {
                 return Err(bad(
                     &format!("envs[{k}].rng"),
                     "malformed generator state".into(),
+                ));
+            }
+        }
+        match (&self.reward_scaler, self.config.reward_norm.enabled) {
+            (None, false) => {}
+            (Some(r), true) => {
+                if r.returns.len() != self.num_envs {
+                    return Err(bad(
+                        "reward_scaler.returns",
+                        format!(
+                            "{} returns for num_envs = {}",
+                            r.returns.len(),
+                            self.num_envs
+                        ),
+                    ));
+                }
+                if r.config != self.config.reward_norm || r.gamma != self.config.gamma {
+                    return Err(bad(
+                        "reward_scaler",
+                        "settings differ from config.reward_norm / config.gamma".into(),
+                    ));
+                }
+                if !(r.var >= 0.0 && r.count > 0.0) {
+                    return Err(bad(
+                        "reward_scaler",
+                        format!(
+                            "variance {} and count {} must be >= 0 and > 0",
+                            r.var, r.count
+                        ),
+                    ));
+                }
+            }
+            (None, true) => {
+                return Err(bad(
+                    "reward_scaler",
+                    "missing while config.reward_norm is enabled".into(),
+                ));
+            }
+            (Some(_), false) => {
+                return Err(bad(
+                    "reward_scaler",
+                    "present while config.reward_norm is disabled".into(),
                 ));
             }
         }

@@ -51,6 +51,9 @@ pub struct PpoConfig {
     pub adam: AdamConfig,
     /// Running observation normalisation.
     pub obs_norm: ObsNormConfig,
+    /// Running reward scaling (off when the table is absent).
+    #[serde(default)]
+    pub reward_norm: RewardNormConfig,
 }
 
 /// Architecture of the Gaussian MLP policy (eq. 14) and its value network.
@@ -69,6 +72,16 @@ pub struct NetworkConfig {
     /// Orthogonal initialisation (gains `sqrt 2` hidden, 0.01 policy output, 1 value output) as SB3;
     /// `false` uses PyTorch's default uniform `+-1/sqrt(fan_in)`.
     pub ortho_init: bool,
+    /// The env action the untrained policy's mean gives, in the env's action units, on every
+    /// component: the policy output layer's biases are set to its image in the normalised space.
+    /// Absent (the default, SB3's and the authors' convention): biases 0, i.e. network output 0,
+    /// `a = 0.5` in the hierarchical space (half the predefined curve's polar radius) and motor
+    /// signals at the middle of the command range in the joint space. In the hierarchical space
+    /// `1.0` starts at the predefined curve itself (the open-loop trot of `a_t = 1`), so exploration
+    /// begins around the trot; it must lie in the action space's range (`[0, 1]` hierarchical,
+    /// `[-1, 1]` joint).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_action: Option<f64>,
 }
 
 /// Adam's constants (Kingma & Ba 2015).
@@ -93,6 +106,33 @@ pub struct ObsNormConfig {
     pub clip: f64,
     /// Added to the variance before the square root.
     pub epsilon: f64,
+}
+
+/// Running reward scaling, as SB3's `VecNormalize(norm_reward=True)`: every reward PPO learns from
+/// is divided by the running standard deviation of the discounted return
+/// `R_t = gamma R_(t-1) + r_t` (reset at episode ends) and clipped to `[-clip, clip]`. Rewards are
+/// not shifted. Only the buffer's rewards change (so the value network learns scaled returns);
+/// the reported episode returns stay in the env's units. Off by default (SB3's PPO without
+/// `VecNormalize`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RewardNormConfig {
+    /// Scale the rewards.
+    pub enabled: bool,
+    /// Scaled rewards are clipped to `[-clip, clip]` (SB3: 10).
+    pub clip: f64,
+    /// Added to the variance before the square root (SB3: 1e-8).
+    pub epsilon: f64,
+}
+
+impl Default for RewardNormConfig {
+    fn default() -> Self {
+        RewardNormConfig {
+            enabled: false,
+            clip: 10.0,
+            epsilon: 1e-8,
+        }
+    }
 }
 
 /// The shipped configuration, `models/ppo.toml`.
@@ -177,6 +217,15 @@ impl PpoConfig {
                 ));
             }
         }
+        if let Some(a) = self.network.initial_action
+            && !(a.is_finite() && (-1.0..=1.0).contains(&a))
+        {
+            return Err(ConfigError::invalid(
+                "network.initial_action",
+                a,
+                "must lie in the action range ([0, 1] hierarchical, [-1, 1] joint)",
+            ));
+        }
         let l = self.network.log_std_init;
         if !(l.is_finite() && (-20.0..=2.0).contains(&l)) {
             return Err(ConfigError::invalid(
@@ -196,6 +245,8 @@ impl PpoConfig {
         positive("adam.epsilon", self.adam.epsilon)?;
         positive("obs_norm.clip", self.obs_norm.clip)?;
         positive("obs_norm.epsilon", self.obs_norm.epsilon)?;
+        positive("reward_norm.clip", self.reward_norm.clip)?;
+        positive("reward_norm.epsilon", self.reward_norm.epsilon)?;
         Ok(())
     }
 
@@ -300,6 +351,8 @@ mod tests {
         assert_eq!(c.network.value_hidden, vec![64, 64]);
         assert_eq!(c.network.activation, Activation::Tanh);
         assert_eq!(c.network.log_std_init, 0.0);
+        assert_eq!(c.network.initial_action, None);
+        assert!(!c.reward_norm.enabled);
         assert_eq!(c.adam.epsilon, 1e-5);
         assert_eq!(PpoConfig::from_toml_str(&c.to_toml(), "rt").unwrap(), c);
     }
@@ -325,6 +378,14 @@ mod tests {
         assert!(
             matches!(PpoConfig::from_toml_str(&bad, "x"), Err(ConfigError::Invalid { field, .. }) if field == "gamma")
         );
+        let bad = good.replace("[network]\n", "[network]\ninitial_action = 1.5\n");
+        assert!(
+            matches!(PpoConfig::from_toml_str(&bad, "x"), Err(ConfigError::Invalid { field, .. }) if field == "network.initial_action")
+        );
+        let ok = good.replace("[network]\n", "[network]\ninitial_action = 1.0\n");
+        let c = PpoConfig::from_toml_str(&ok, "x").unwrap();
+        assert_eq!(c.network.initial_action, Some(1.0));
+        assert_eq!(PpoConfig::from_toml_str(&c.to_toml(), "rt").unwrap(), c);
         let bad = good.replace("batch_size = 64", "batch_size = 0");
         assert!(
             matches!(PpoConfig::from_toml_str(&bad, "x"), Err(ConfigError::Invalid { field, .. }) if field == "batch_size")

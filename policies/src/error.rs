@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use thiserror::Error;
 
 /// A network shape or buffer does not fit.
-#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[derive(Debug, Clone, PartialEq, Error)]
 pub enum NetworkError {
     /// The layer sizes do not describe a network.
     #[error("invalid network shape: {reason}")]
@@ -20,6 +20,20 @@ pub enum NetworkError {
         expected: usize,
         /// Actual length.
         got: usize,
+    },
+    /// `network.initial_action` lies outside the action space's range.
+    #[error(
+        "network.initial_action = {value} lies outside the {space} action range [{low}, {high}]"
+    )]
+    InitialAction {
+        /// The configured value.
+        value: f64,
+        /// The action space's name.
+        space: &'static str,
+        /// Lower bound of the range.
+        low: f64,
+        /// Upper bound of the range.
+        high: f64,
     },
     /// A helper thread of a sharded minibatch stopped (it panicked).
     #[error("a helper thread of the PPO update failed")]

@@ -24,7 +24,7 @@
 //! ```
 
 use crate::config::{NetworkConfig, ObsNormConfig};
-use crate::dist::{log_prob, to_env_action};
+use crate::dist::{log_prob, to_env_action, to_normalized};
 use crate::error::{InconsistentState, NetworkError};
 use crate::mlp::{MlpLayout, MlpWorkspace};
 use crate::normalizer::ObsNormalizer;
@@ -111,6 +111,20 @@ impl GaussianMlp {
             }
         }
         params[log_std_at..log_std_at + action_space.action_dim()].fill(network.log_std_init);
+        if let Some(a) = network.initial_action {
+            let (low, high) = action_space.action_bounds();
+            if !(a.is_finite() && (low..=high).contains(&a)) {
+                return Err(NetworkError::InitialAction {
+                    value: a,
+                    space: action_space.name(),
+                    low,
+                    high,
+                });
+            }
+            actor
+                .output_bias_mut(&mut params)?
+                .fill(to_normalized(a, low, high));
+        }
         Ok(GaussianMlp {
             action_space,
             network: network.clone(),
@@ -513,6 +527,52 @@ mod tests {
         assert_eq!(p.log_std(), &[0.0; 4]);
         let j = policy(ActionSpace::Joint);
         assert_eq!((j.observation_dim(), j.action_dim()), (16, 8));
+    }
+
+    #[test]
+    fn initial_action_sets_the_untrained_mean() {
+        let c = PpoConfig::shipped();
+        let obs: Vec<f64> = (0..12).map(|i| (i as f64 * 0.7).cos()).collect();
+        let mut a = [0.0; 4];
+        for (target, ortho) in [(1.0, true), (0.8, true), (0.25, false)] {
+            let mut net = c.network.clone();
+            net.initial_action = Some(target);
+            net.ortho_init = ortho;
+            let mut p = GaussianMlp::new(ActionSpace::Hierarchical, &net, c.obs_norm, 3).unwrap();
+            p.set_deterministic(true);
+            p.act(&obs, &mut a).unwrap();
+            // Orthogonal init: output weights of gain 0.01 leave the mean within a few hundredths.
+            let tol = if ortho { 0.05 } else { 0.5 };
+            assert!(
+                a.iter().all(|x| (x - target).abs() < tol),
+                "{target}: {a:?}"
+            );
+            if ortho {
+                // Only the output biases differ from the default initialisation.
+                let base =
+                    GaussianMlp::new(ActionSpace::Hierarchical, &c.network, c.obs_norm, 3).unwrap();
+                let differ = p
+                    .params()
+                    .iter()
+                    .zip(base.params())
+                    .filter(|(x, y)| x != y)
+                    .count();
+                assert_eq!(differ, 4);
+            }
+        }
+        // In the joint space the value is a normalised motor signal in [-1, 1].
+        let mut net = c.network.clone();
+        net.initial_action = Some(-0.5);
+        let mut j = GaussianMlp::new(ActionSpace::Joint, &net, c.obs_norm, 3).unwrap();
+        j.set_deterministic(true);
+        let mut aj = [0.0; 8];
+        j.act(&[0.1; 16], &mut aj).unwrap();
+        assert!(aj.iter().all(|x| (x + 0.5).abs() < 0.05), "{aj:?}");
+        // Outside the hierarchical range [0, 1]: a typed error.
+        assert!(matches!(
+            GaussianMlp::new(ActionSpace::Hierarchical, &net, c.obs_norm, 3),
+            Err(NetworkError::InitialAction { value, .. }) if value == -0.5
+        ));
     }
 
     #[test]

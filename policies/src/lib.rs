@@ -5,7 +5,7 @@
 //!   value MLP), on a hand-written nalgebra [`mlp`] with manual backpropagation.
 //! - PPO: [`config`] (hyperparameters from `models/ppo.toml`), [`buffer`] (rollout buffer, GAE),
 //!   [`ppo`] (loss, gradient, update), [`adam`], [`normalizer`] (running observation
-//!   normalisation), [`workers`] (K environments on worker threads), [`trainer`] (Algorithm 1),
+//!   normalisation), [`reward_norm`] (optional running reward scaling), [`workers`] (K environments on worker threads), [`trainer`] (Algorithm 1),
 //!   [`checkpoint`] (checkpoints and policy files, atomic and checksummed).
 //! - `testing` (feature `testing`): a treadmill backend for learning tests without a physics
 //!   engine.
@@ -70,6 +70,7 @@ pub mod mlp;
 pub mod normalizer;
 mod open_loop;
 pub mod ppo;
+pub mod reward_norm;
 pub mod rng;
 #[cfg(feature = "testing")]
 pub mod testing;

@@ -225,6 +225,21 @@ impl MlpLayout {
         DVectorView::from_slice(&params[o..o + n_out], n_out)
     }
 
+    /// The biases of the output layer in `params`, mutably (for initialising the output).
+    ///
+    /// # Errors
+    /// [`NetworkError::ParamLength`] if `params` is too short.
+    pub fn output_bias_mut<'a>(
+        &self,
+        params: &'a mut [f64],
+    ) -> Result<&'a mut [f64], NetworkError> {
+        self.check_params(params)?;
+        let l = self.num_layers() - 1;
+        let (n_in, n_out) = (self.sizes[l], self.sizes[l + 1]);
+        let o = self.layer_offset(l) + n_in * n_out;
+        Ok(&mut params[o..o + n_out])
+    }
+
     fn check_params(&self, params: &[f64]) -> Result<(), NetworkError> {
         if params.len() < self.end() {
             return Err(NetworkError::ParamLength {

@@ -40,6 +40,7 @@ use crate::config::{PpoConfig, differences};
 use crate::error::{CheckpointError, TrainError};
 use crate::gaussian::GaussianMlp;
 use crate::ppo::{self, PpoScratch, UpdateStats};
+use crate::reward_norm::RewardScaler;
 use crate::rng::{RngState, STREAM_SHUFFLE, stream};
 use crate::workers::{EnvPool, EnvState, EpisodeRecord, Segment, Start};
 use rand_chacha::ChaCha8Rng;
@@ -180,6 +181,7 @@ pub struct Trainer<B: PhysicsBackend + 'static> {
     started: Instant,
     last_stats: Option<UpdateStats>,
     busy_seconds: f64,
+    reward_scaler: Option<RewardScaler>,
 }
 
 impl<B: PhysicsBackend + 'static> std::fmt::Debug for Trainer<B> {
@@ -252,6 +254,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
             VecDeque::new(),
             vec![],
             0.0,
+            None,
         ))
     }
 
@@ -374,6 +377,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
             recent,
             ck.history,
             ck.wall_seconds,
+            ck.reward_scaler,
         ))
     }
 
@@ -390,7 +394,13 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         recent: VecDeque<EpisodeRecord>,
         history: Vec<ProgressRow>,
         wall_before: f64,
+        reward_scaler: Option<RewardScaler>,
     ) -> Trainer<B> {
+        let c = &setup.config;
+        let reward_scaler = c.reward_norm.enabled.then(|| {
+            reward_scaler
+                .unwrap_or_else(|| RewardScaler::new(c.reward_norm, c.gamma, setup.num_envs))
+        });
         let buffer = RolloutBuffer::new(
             setup.num_envs,
             setup.config.n_steps,
@@ -414,6 +424,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
             started: Instant::now(),
             last_stats: None,
             busy_seconds: 0.0,
+            reward_scaler,
         }
     }
 
@@ -430,6 +441,16 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         let collect_seconds = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         self.fill_buffer(&segments);
+        if let Some(scaler) = self.reward_scaler.as_mut() {
+            let done: Vec<bool> = self
+                .buffer
+                .terminated
+                .iter()
+                .zip(&self.buffer.truncated)
+                .map(|(a, b)| *a || *b)
+                .collect();
+            scaler.scale(&mut self.buffer.rewards, &done, n)?;
+        }
         let c = &self.setup.config;
         self.buffer.compute_gae(c.gamma, c.gae_lambda);
         // The workers idle during the update: its minibatches are split over as many threads.
@@ -553,6 +574,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
             recent_episodes: self.recent.iter().cloned().collect(),
             history: self.history.clone(),
             wall_seconds: self.wall_seconds(),
+            reward_scaler: self.reward_scaler.clone(),
         }
     }
 

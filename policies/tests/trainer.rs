@@ -529,3 +529,49 @@ impl PhysicsBackend for Failing {
         self.inner.restore(s)
     }
 }
+
+#[test]
+fn reward_scaling_changes_the_buffer_not_the_reported_returns_and_resumes_bit_identically() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("checkpoint.json");
+    let spec = short_spec(ActionSpace::Hierarchical, 50);
+    let mut scaled = small_config(96);
+    scaled.reward_norm.enabled = true;
+    let plain = setup(13, 2, small_config(96), spec.clone());
+    let s = setup(13, 2, scaled, spec);
+    let a = train(plain, 2);
+    let b = train(s.clone(), 2);
+    // The first collection is the same (same policy and seeds): the same episodes are reported in
+    // the env's units, while the update learned from scaled rewards.
+    assert_eq!(a.history()[0].mean_return, b.history()[0].mean_return);
+    assert_ne!(a.history()[0].value_loss, b.history()[0].value_loss);
+    let ck = b.checkpoint();
+    let scaler = ck
+        .reward_scaler
+        .as_ref()
+        .expect("saved with the checkpoint");
+    assert_eq!(scaler.returns.len(), 2);
+    assert!(scaler.count > 190.0 && scaler.var > 0.0);
+    assert!(a.checkpoint().reward_scaler.is_none());
+    // Stopped and resumed: bit-identical to an uninterrupted run, scaler state included.
+    let uninterrupted = timeless(train(s.clone(), 4).checkpoint());
+    ck.save(&path).unwrap();
+    let mut resumed = Trainer::resume(
+        Checkpoint::load(&path).unwrap(),
+        s.clone(),
+        Treadmill::build,
+    )
+    .unwrap();
+    for _ in 0..2 {
+        resumed.iterate().unwrap();
+    }
+    assert_eq!(timeless(resumed.checkpoint()), uninterrupted);
+    // A checkpoint whose scaler contradicts its config is a typed error.
+    let mut bad = Checkpoint::load(&path).unwrap();
+    bad.reward_scaler = None;
+    bad.save(&path).unwrap();
+    assert!(matches!(
+        Checkpoint::load(&path),
+        Err(CheckpointError::Inconsistent { field, .. }) if field == "reward_scaler"
+    ));
+}
