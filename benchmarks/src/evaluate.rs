@@ -1,7 +1,7 @@
 //! `rat-bench evaluate`: deterministic evaluation of policies (trained ones in mean mode, or the
 //! open-loop trot) over seeded noisy starts, with the obstacle crossing time.
 //!
-//! Every episode starts from `reset(seed)` for seeds `0..episodes` with the evaluation start noise
+//! Every episode starts from `reset(seed)` for seeds `0..episodes` (or from `--first-seed`) with the evaluation start noise
 //! ([`InitNoiseSpec::evaluation`]: up to 2 mm of position, 0.02 rad of yaw, 0.01 rad per joint), as
 //! `rat-bench report --episodes` and `rat-bench transfer` do, in the env spec the policy was
 //! trained in.
@@ -280,7 +280,7 @@ pub struct EvalStats {
     pub backend: String,
     /// Terrain.
     pub terrain: String,
-    /// Episodes (seeds `0..episodes`).
+    /// Episodes (their seeds are in `per_episode`).
     pub episodes: usize,
     /// Fraction that crossed the finish line.
     pub pass_rate: f64,
@@ -402,8 +402,11 @@ pub struct EvalConfig {
     pub backend: BackendKind,
     /// Terrain name.
     pub terrain: String,
-    /// Episodes per policy (seeds `0..episodes`).
+    /// Episodes per policy (seeds `first_seed..first_seed + episodes`).
     pub episodes: usize,
+    /// The first reset seed (0 by default; a disjoint range, e.g. 1000, selects a snapshot
+    /// without looking at the seeds it is then reported on).
+    pub first_seed: u64,
     /// RL steps per episode (`None`: the policy's env spec, 200).
     pub rl_steps: Option<u32>,
     /// Worker threads.
@@ -417,7 +420,7 @@ pub struct EvalConfig {
 pub fn evaluate(policies: &[EvalPolicy], cfg: &EvalConfig) -> Result<Vec<EvalStats>, BenchError> {
     let scene = Scene::shipped(&cfg.terrain)?;
     let jobs: Vec<(usize, u64)> = (0..policies.len())
-        .flat_map(|p| (0..cfg.episodes as u64).map(move |s| (p, s)))
+        .flat_map(|p| (0..cfg.episodes as u64).map(move |s| (p, cfg.first_seed + s)))
         .collect();
     type Slot = Mutex<Option<Result<EvalEpisode, BenchError>>>;
     let results: Vec<Slot> = jobs.iter().map(|_| Mutex::new(None)).collect();

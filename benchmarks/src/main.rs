@@ -86,7 +86,8 @@ enum Command {
         /// motor signals every physics step).
         #[arg(long, default_value = "hierarchical")]
         action_space: ActionSpace,
-        /// PPO configuration file (default: the shipped models/ppo.toml, SB3's defaults).
+        /// PPO configuration file (default: the shipped models/ppo.toml, without its
+        /// `network.initial_action` for `--action-space joint`).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Continue the run in --out from its checkpoint (same backend, terrain, seed, envs, config).
@@ -115,9 +116,12 @@ enum Command {
         /// Terrain.
         #[arg(long)]
         terrain: String,
-        /// Episodes per policy (seeds 0..N).
+        /// Episodes per policy (seeds F..F+N, F being --first-seed).
         #[arg(long, default_value_t = 10)]
         episodes: usize,
+        /// The first reset seed.
+        #[arg(long, default_value_t = 0)]
+        first_seed: u64,
         /// RL steps per episode (default: the policy's env spec, 200).
         #[arg(long)]
         rl_steps: Option<u32>,
@@ -357,7 +361,9 @@ fn run(cli: Cli) -> Result<(), BenchError> {
             env_spec.action_space = action_space;
             let config = match &config {
                 Some(path) => PpoConfig::load(path)?,
-                None => PpoConfig::shipped(),
+                // The shipped initial action (a = 1, the trot) is a hierarchical-space setting; the
+                // joint-space policy starts at network output 0 (SB3's convention).
+                None => PpoConfig::shipped().for_action_space(action_space),
             };
             if envs == 0 {
                 return Err(BenchError::Argument {
@@ -415,6 +421,7 @@ fn run(cli: Cli) -> Result<(), BenchError> {
             backend,
             terrain,
             episodes,
+            first_seed,
             rl_steps,
             threads,
             json,
@@ -431,6 +438,7 @@ fn run(cli: Cli) -> Result<(), BenchError> {
                 backend: BackendKind::parse_compiled(&backend)?,
                 terrain,
                 episodes,
+                first_seed,
                 rl_steps,
                 threads,
             };

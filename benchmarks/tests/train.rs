@@ -14,7 +14,9 @@ use std::path::Path;
 use std::process::Command;
 
 fn setup(seed: u64, envs: usize) -> TrainSetup {
-    let mut config = PpoConfig::shipped();
+    // SB3's defaults (network output 0 at the start): the treadmill's mechanics tests were written
+    // for them; the shipped config's initial action is the trot's a = 1.
+    let mut config = PpoConfig::sb3();
     config.n_steps = 64;
     config.n_epochs = 2;
     let mut env_spec = EnvSpec::shipped();

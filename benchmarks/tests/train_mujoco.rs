@@ -88,8 +88,9 @@ fn mujoco_training_resumes_bit_identically_and_its_policy_rolls_out() -> Result<
             0,
             40
         ))?;
-        assert_eq!(r.summary.rl_steps, 40);
-        distances.push(r.summary.distance_m);
+        // The barely trained policy may fall on the planks before the 40 RL steps.
+        assert!(r.summary.rl_steps == 40 || r.summary.terminated);
+        distances.push((r.summary.rl_steps, r.summary.distance_m));
     }
     assert_eq!(distances[0], distances[1], "deterministic evaluation");
     Ok(())

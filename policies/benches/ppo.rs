@@ -147,7 +147,7 @@ fn mlp_train_step(c: &mut Criterion<ThreadCpu>) {
 }
 
 fn policy() -> (GaussianMlp, PpoConfig) {
-    let c = PpoConfig::shipped();
+    let c = PpoConfig::sb3();
     (
         GaussianMlp::new(ActionSpace::Hierarchical, &c.network, c.obs_norm, 0).unwrap(),
         c,
@@ -156,7 +156,7 @@ fn policy() -> (GaussianMlp, PpoConfig) {
 
 /// A buffer filled by a real collection on the treadmill.
 fn filled_buffer(p: &GaussianMlp, n_steps: usize) -> RolloutBuffer {
-    let c = PpoConfig::shipped();
+    let c = PpoConfig::sb3();
     let (mut pool, _) = EnvPool::start(
         Arc::new(Treadmill::build),
         &Scene::shipped("flat").unwrap(),

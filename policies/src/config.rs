@@ -1,16 +1,21 @@
 //! The PPO configuration: hyperparameters with the names of the PPO paper and Stable-Baselines3,
 //! network sizes and the optimiser, loaded from `models/ppo.toml`.
 //!
-//! The shipped file holds SB3's defaults, as the paper's authors trained: `n_steps` 2048,
-//! `batch_size` 64, `n_epochs` 10, `learning_rate` 3e-4, `gamma` 0.99, `gae_lambda` 0.95,
-//! `clip_range` 0.2, `ent_coef` 0, `vf_coef` 0.5, `max_grad_norm` 0.5, two hidden layers of 64 with
-//! tanh for the policy and the value networks, orthogonal initialisation, initial log-std 0, Adam
-//! with `eps` 1e-5.
+//! The shipped file departs from Stable-Baselines3's defaults (as the paper's authors trained) in
+//! three settings, chosen by tuning runs on MuJoCo planks (the comments of `models/ppo.toml` and
+//! `reports/paper/README.md` give the figures): `n_steps` 512 (SB3: 2048), initial log-std -0.7
+//! (SB3: 0) and `network.initial_action` 1 (SB3: absent, network output 0), which starts the
+//! hierarchical policy at the open-loop trot. Everything else is SB3's: `batch_size` 64,
+//! `n_epochs` 10, `learning_rate` 3e-4, `gamma` 0.99, `gae_lambda` 0.95, `clip_range` 0.2,
+//! `ent_coef` 0, `vf_coef` 0.5, `max_grad_norm` 0.5, two hidden layers of 64 with tanh for the
+//! policy and the value networks, orthogonal initialisation, Adam with `eps` 1e-5.
+//! [`PpoConfig::sb3`] is SB3's defaults exactly (`models/ppo-sb3.toml`).
 //!
 //! ```
 //! let c = rat_policies::config::PpoConfig::shipped();
-//! assert_eq!((c.n_steps, c.batch_size, c.n_epochs), (2048, 64, 10));
+//! assert_eq!((c.n_steps, c.batch_size, c.n_epochs), (512, 64, 10));
 //! assert_eq!(c.network.policy_hidden, vec![64, 64]);
+//! assert_eq!(rat_policies::config::PpoConfig::sb3().n_steps, 2048);
 //! ```
 
 use crate::error::ConfigError;
@@ -138,11 +143,33 @@ impl Default for RewardNormConfig {
 /// The shipped configuration, `models/ppo.toml`.
 const SHIPPED: &str = include_str!("../../models/ppo.toml");
 
+/// Stable-Baselines3's PPO defaults, `models/ppo-sb3.toml`.
+const SB3: &str = include_str!("../../models/ppo-sb3.toml");
+
 impl PpoConfig {
-    /// The shipped configuration (`models/ppo.toml`): SB3's PPO defaults.
+    /// The shipped configuration (`models/ppo.toml`): SB3's PPO defaults except `n_steps` 512,
+    /// `log_std_init` -0.7 and `network.initial_action` 1 (see the module docs).
     pub fn shipped() -> PpoConfig {
         PpoConfig::from_toml_str(SHIPPED, "models/ppo.toml")
             .expect("the shipped PPO config is validated by the crate's tests")
+    }
+
+    /// The configuration for training in `space`: unchanged in the hierarchical space; in the
+    /// joint space without `network.initial_action` (the shipped value, 1, is the open-loop trot's
+    /// radius ratio and would put every motor signal at the end of its range), so the joint-space
+    /// policy starts at network output 0, the middle of the command range.
+    pub fn for_action_space(mut self, space: rat_core::spec::ActionSpace) -> PpoConfig {
+        if space == rat_core::spec::ActionSpace::Joint {
+            self.network.initial_action = None;
+        }
+        self
+    }
+
+    /// Stable-Baselines3's PPO defaults exactly (`models/ppo-sb3.toml`), as the paper's authors
+    /// trained.
+    pub fn sb3() -> PpoConfig {
+        PpoConfig::from_toml_str(SB3, "models/ppo-sb3.toml")
+            .expect("the SB3 PPO config is validated by the crate's tests")
     }
 
     /// Parses and validates TOML text.
@@ -335,8 +362,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn shipped_config_is_sb3_defaults() {
-        let c = PpoConfig::shipped();
+    fn sb3_config_is_sb3_defaults() {
+        let c = PpoConfig::sb3();
         assert_eq!(c.n_steps, 2048);
         assert_eq!(c.batch_size, 64);
         assert_eq!(c.n_epochs, 10);
@@ -358,8 +385,23 @@ mod tests {
     }
 
     #[test]
+    fn shipped_config_departs_from_sb3_in_three_fields() {
+        let c = PpoConfig::shipped();
+        let d = PpoConfig::sb3().differences(&c);
+        let names: Vec<&str> = d.iter().map(|x| x.0.as_str()).collect();
+        assert_eq!(
+            names,
+            ["n_steps", "network.initial_action", "network.log_std_init"]
+        );
+        assert_eq!(c.n_steps, 512);
+        assert_eq!(c.network.log_std_init, -0.7);
+        assert_eq!(c.network.initial_action, Some(1.0));
+        assert_eq!(PpoConfig::from_toml_str(&c.to_toml(), "rt").unwrap(), c);
+    }
+
+    #[test]
     fn malformed_files_are_typed_errors() {
-        let good = PpoConfig::shipped().to_toml();
+        let good = PpoConfig::sb3().to_toml();
         let unknown = format!("{good}\nlearning_rat = 1.0\n");
         assert!(matches!(
             PpoConfig::from_toml_str(&unknown, "x"),

@@ -14,7 +14,7 @@
 //! use rat_policies::config::PpoConfig;
 //! use rat_policies::rat_core::policy::Policy;
 //! use rat_policies::rat_core::spec::ActionSpace;
-//! let c = PpoConfig::shipped();
+//! let c = PpoConfig::sb3();
 //! let mut p = GaussianMlp::new(ActionSpace::Hierarchical, &c.network, c.obs_norm, 0).unwrap();
 //! p.set_deterministic(true);
 //! let mut a = [0.0; 4];
@@ -514,7 +514,7 @@ mod tests {
     use crate::config::PpoConfig;
 
     fn policy(space: ActionSpace) -> GaussianMlp {
-        let c = PpoConfig::shipped();
+        let c = PpoConfig::sb3();
         GaussianMlp::new(space, &c.network, c.obs_norm, 5).unwrap()
     }
 
@@ -531,7 +531,7 @@ mod tests {
 
     #[test]
     fn initial_action_sets_the_untrained_mean() {
-        let c = PpoConfig::shipped();
+        let c = PpoConfig::sb3();
         let obs: Vec<f64> = (0..12).map(|i| (i as f64 * 0.7).cos()).collect();
         let mut a = [0.0; 4];
         for (target, ortho) in [(1.0, true), (0.8, true), (0.25, false)] {

@@ -484,7 +484,7 @@ mod tests {
     use rat_core::spec::ActionSpace;
 
     fn small_config() -> PpoConfig {
-        let mut c = PpoConfig::shipped();
+        let mut c = PpoConfig::sb3();
         c.network.policy_hidden = vec![6, 5];
         c.network.value_hidden = vec![7];
         c.ent_coef = 0.03;

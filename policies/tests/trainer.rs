@@ -15,7 +15,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 fn small_config(n_steps: usize) -> PpoConfig {
-    let mut c = PpoConfig::shipped();
+    let mut c = PpoConfig::sb3();
     c.n_steps = n_steps;
     c.batch_size = 64;
     c.n_epochs = 3;
