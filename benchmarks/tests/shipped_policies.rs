@@ -1,0 +1,122 @@
+//! The trained policies shipped in `models/policies/` (one per terrain, trained on MuJoCo with the
+//! shipped PPO defaults; reports/paper/README.md) load, are the ones `rat-bench transfer` finds,
+//! and walk their terrain on MuJoCo as the report says: a deterministic evaluation with the
+//! evaluation start noise over seeds 0..EPISODES must reach each policy's floor below.
+#![cfg(feature = "mujoco")]
+
+use rat_bench::evaluate::{EvalConfig, EvalPolicy, evaluate};
+use rat_bench::run::rollout_report;
+use rat_bench::transfer::discover_policies;
+use rat_bench::{BackendKind, BenchError, with_backend};
+use rat_core::spec::Scene;
+use rat_policies::PpoConfig;
+use rat_policies::checkpoint::PolicyFile;
+use std::path::{Path, PathBuf};
+
+/// Episodes per policy (reset seeds `0..EPISODES`).
+const EPISODES: usize = 10;
+
+/// Per shipped policy: directory under `models/policies/`, terrain, and floors for the
+/// deterministic evaluation over seeds `0..EPISODES` on MuJoCo: minimum number of episodes that
+/// cross the finish line and minimum mean forward distance (m). The floors sit below what the
+/// shipped files give (reports/paper/README.md, "Shipped policies"), so the test fails if a policy
+/// file, the env or the MuJoCo scene changes what the policy does.
+const EXPECTED: &[(&str, &str, usize, f64)] = &[
+    // 10 of 10 passed, 4.16 m (the open-loop trot: 10, 3.30 m).
+    ("flat", "flat", 10, 3.9),
+    // 1 of 10, 1.03 m (trot: 0, 0.66 m).
+    ("logs", "logs", 1, 0.9),
+    // 8 of 10, 2.41 m (trot: 5, 1.44 m; over seeds 0..29 both pass about half, README).
+    ("planks", "planks", 6, 2.0),
+    // 3 of 10, 1.05 m (trot: 6, 2.12 m).
+    ("stairs", "stairs", 2, 0.9),
+    // 10 of 10, 3.13 m (trot: 8, 2.15 m).
+    ("uphill", "uphill", 9, 2.7),
+];
+
+fn policies_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/policies")
+}
+
+#[test]
+fn one_shipped_policy_per_terrain_trained_on_mujoco() {
+    let found = discover_policies(&policies_dir()).unwrap();
+    let mut terrains: Vec<String> = found
+        .iter()
+        .map(|p| {
+            let f = p.file.as_ref().expect("a trained policy");
+            assert_eq!(f.trained.backend, "mujoco", "{}", p.label);
+            let dir = p.path.as_ref().unwrap().parent().unwrap();
+            let name = dir.file_name().unwrap().to_str().unwrap();
+            let (_, terrain, _, _) = EXPECTED
+                .iter()
+                .find(|e| e.0 == name)
+                .unwrap_or_else(|| panic!("{name} is not in EXPECTED"));
+            assert_eq!(&f.trained.terrain, terrain, "{name}");
+            // The config it was trained with and its training curve travel with the policy.
+            let config = PpoConfig::load(dir.join("config.toml")).unwrap();
+            assert_eq!(f.trained.config, config, "{name}");
+            assert!(dir.join("curve.svg").is_file(), "{name}");
+            f.trained.terrain.clone()
+        })
+        .collect();
+    terrains.sort();
+    assert_eq!(terrains, ["flat", "logs", "planks", "stairs", "uphill"]);
+}
+
+#[test]
+fn shipped_policies_walk_their_terrain_on_mujoco() {
+    for &(name, terrain, min_passed, min_distance_m) in EXPECTED {
+        let path = policies_dir().join(name).join("policy.json");
+        let policy = EvalPolicy::load(&path).unwrap();
+        let cfg = EvalConfig {
+            backend: BackendKind::parse_compiled("mujoco").unwrap(),
+            terrain: terrain.to_string(),
+            episodes: EPISODES,
+            first_seed: 0,
+            rl_steps: None,
+            threads: 2,
+        };
+        let s = evaluate(&[policy], &cfg).unwrap().remove(0);
+        let passed = s.per_episode.iter().filter(|e| e.passed).count();
+        assert!(
+            passed >= min_passed && s.mean_distance_m >= min_distance_m,
+            "{name} on {terrain}: {passed}/{EPISODES} passed (floor {min_passed}), \
+             {:.3} m (floor {min_distance_m})",
+            s.mean_distance_m
+        );
+    }
+}
+
+/// `rat-bench rollout --backend mujoco --terrain planks --policy models/policies/planks/policy.json`
+/// (seed 0, the training start noise of the policy's env spec) crosses the finish line, where the
+/// open-loop trot falls at the first planks from the same start (checked here too).
+#[test]
+fn the_planks_policy_crosses_planks_on_seed_0() -> Result<(), BenchError> {
+    let scene = Scene::shipped("planks").unwrap();
+    let file = PolicyFile::load(policies_dir().join("planks/policy.json")).unwrap();
+    let kind = BackendKind::parse_compiled("mujoco").unwrap();
+    let mut policy = file.to_policy();
+    let learned = with_backend!(kind, &scene, |b| rollout_report(
+        b,
+        &scene,
+        &file.env_spec,
+        &mut policy,
+        "planks",
+        0,
+        u64::from(file.env_spec.episode.max_rl_steps)
+    ))?;
+    assert!(learned.summary.passed, "{:?}", learned.summary.termination);
+    let mut trot = rat_policies::OpenLoopTrot::default();
+    let trot = with_backend!(kind, &scene, |b| rollout_report(
+        b,
+        &scene,
+        &file.env_spec,
+        &mut trot,
+        "trot",
+        0,
+        u64::from(file.env_spec.episode.max_rl_steps)
+    ))?;
+    assert!(!trot.summary.passed);
+    Ok(())
+}
