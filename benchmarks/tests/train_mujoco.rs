@@ -34,6 +34,7 @@ fn run(out: &Path, max_updates: Option<u64>, resume: bool) -> Result<TrainSummar
         checkpoint_every: 1,
         max_updates,
         progress: false,
+        snapshot_every: None,
     };
     let kind = BackendKind::parse_compiled("mujoco")?;
     with_backend_factory!(kind, |factory| train(setup(), factory, &opts))
@@ -87,8 +88,9 @@ fn mujoco_training_resumes_bit_identically_and_its_policy_rolls_out() -> Result<
             0,
             40
         ))?;
-        assert_eq!(r.summary.rl_steps, 40);
-        distances.push(r.summary.distance_m);
+        // The barely trained policy may fall on the planks before the 40 RL steps.
+        assert!(r.summary.rl_steps == 40 || r.summary.terminated);
+        distances.push((r.summary.rl_steps, r.summary.distance_m));
     }
     assert_eq!(distances[0], distances[1], "deterministic evaluation");
     Ok(())

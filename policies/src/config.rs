@@ -1,16 +1,21 @@
 //! The PPO configuration: hyperparameters with the names of the PPO paper and Stable-Baselines3,
 //! network sizes and the optimiser, loaded from `models/ppo.toml`.
 //!
-//! The shipped file holds SB3's defaults, as the paper's authors trained: `n_steps` 2048,
-//! `batch_size` 64, `n_epochs` 10, `learning_rate` 3e-4, `gamma` 0.99, `gae_lambda` 0.95,
-//! `clip_range` 0.2, `ent_coef` 0, `vf_coef` 0.5, `max_grad_norm` 0.5, two hidden layers of 64 with
-//! tanh for the policy and the value networks, orthogonal initialisation, initial log-std 0, Adam
-//! with `eps` 1e-5.
+//! The shipped file departs from Stable-Baselines3's defaults (as the paper's authors trained) in
+//! three settings, chosen by tuning runs on MuJoCo planks (the comments of `models/ppo.toml` and
+//! `reports/paper/README.md` give the figures): `n_steps` 512 (SB3: 2048), initial log-std -0.7
+//! (SB3: 0) and `network.initial_action` 1 (SB3: absent, network output 0), which starts the
+//! hierarchical policy at the open-loop trot. Everything else is SB3's: `batch_size` 64,
+//! `n_epochs` 10, `learning_rate` 3e-4, `gamma` 0.99, `gae_lambda` 0.95, `clip_range` 0.2,
+//! `ent_coef` 0, `vf_coef` 0.5, `max_grad_norm` 0.5, two hidden layers of 64 with tanh for the
+//! policy and the value networks, orthogonal initialisation, Adam with `eps` 1e-5.
+//! [`PpoConfig::sb3`] is SB3's defaults exactly (`models/ppo-sb3.toml`).
 //!
 //! ```
 //! let c = rat_policies::config::PpoConfig::shipped();
-//! assert_eq!((c.n_steps, c.batch_size, c.n_epochs), (2048, 64, 10));
+//! assert_eq!((c.n_steps, c.batch_size, c.n_epochs), (512, 64, 10));
 //! assert_eq!(c.network.policy_hidden, vec![64, 64]);
+//! assert_eq!(rat_policies::config::PpoConfig::sb3().n_steps, 2048);
 //! ```
 
 use crate::error::ConfigError;
@@ -52,6 +57,9 @@ pub struct PpoConfig {
     pub adam: AdamConfig,
     /// Running observation normalisation.
     pub obs_norm: ObsNormConfig,
+    /// Running reward scaling (off when the table is absent).
+    #[serde(default)]
+    pub reward_norm: RewardNormConfig,
     /// Domain randomisation: every episode of every environment samples a perturbed robot,
     /// terrain friction and IMU from these ranges (seeded by the episode seed) and rebuilds its
     /// backend. The default (and an absent `[randomization]` table) perturbs nothing.
@@ -75,6 +83,16 @@ pub struct NetworkConfig {
     /// Orthogonal initialisation (gains `sqrt 2` hidden, 0.01 policy output, 1 value output) as SB3;
     /// `false` uses PyTorch's default uniform `+-1/sqrt(fan_in)`.
     pub ortho_init: bool,
+    /// The env action the untrained policy's mean gives, in the env's action units, on every
+    /// component: the policy output layer's biases are set to its image in the normalised space.
+    /// Absent (the default, SB3's and the authors' convention): biases 0, i.e. network output 0,
+    /// `a = 0.5` in the hierarchical space (half the predefined curve's polar radius) and motor
+    /// signals at the middle of the command range in the joint space. In the hierarchical space
+    /// `1.0` starts at the predefined curve itself (the open-loop trot of `a_t = 1`), so exploration
+    /// begins around the trot; it must lie in the action space's range (`[0, 1]` hierarchical,
+    /// `[-1, 1]` joint).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_action: Option<f64>,
 }
 
 /// Adam's constants (Kingma & Ba 2015).
@@ -101,14 +119,63 @@ pub struct ObsNormConfig {
     pub epsilon: f64,
 }
 
+/// Running reward scaling, as SB3's `VecNormalize(norm_reward=True)`: every reward PPO learns from
+/// is divided by the running standard deviation of the discounted return
+/// `R_t = gamma R_(t-1) + r_t` (reset at episode ends) and clipped to `[-clip, clip]`. Rewards are
+/// not shifted. Only the buffer's rewards change (so the value network learns scaled returns);
+/// the reported episode returns stay in the env's units. Off by default (SB3's PPO without
+/// `VecNormalize`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RewardNormConfig {
+    /// Scale the rewards.
+    pub enabled: bool,
+    /// Scaled rewards are clipped to `[-clip, clip]` (SB3: 10).
+    pub clip: f64,
+    /// Added to the variance before the square root (SB3: 1e-8).
+    pub epsilon: f64,
+}
+
+impl Default for RewardNormConfig {
+    fn default() -> Self {
+        RewardNormConfig {
+            enabled: false,
+            clip: 10.0,
+            epsilon: 1e-8,
+        }
+    }
+}
+
 /// The shipped configuration, `models/ppo.toml`.
 const SHIPPED: &str = include_str!("../../models/ppo.toml");
 
+/// Stable-Baselines3's PPO defaults, `models/ppo-sb3.toml`.
+const SB3: &str = include_str!("../../models/ppo-sb3.toml");
+
 impl PpoConfig {
-    /// The shipped configuration (`models/ppo.toml`): SB3's PPO defaults.
+    /// The shipped configuration (`models/ppo.toml`): SB3's PPO defaults except `n_steps` 512,
+    /// `log_std_init` -0.7 and `network.initial_action` 1 (see the module docs).
     pub fn shipped() -> PpoConfig {
         PpoConfig::from_toml_str(SHIPPED, "models/ppo.toml")
             .expect("the shipped PPO config is validated by the crate's tests")
+    }
+
+    /// The configuration for training in `space`: unchanged in the hierarchical space; in the
+    /// joint space without `network.initial_action` (the shipped value, 1, is the open-loop trot's
+    /// radius ratio and would put every motor signal at the end of its range), so the joint-space
+    /// policy starts at network output 0, the middle of the command range.
+    pub fn for_action_space(mut self, space: rat_core::spec::ActionSpace) -> PpoConfig {
+        if space == rat_core::spec::ActionSpace::Joint {
+            self.network.initial_action = None;
+        }
+        self
+    }
+
+    /// Stable-Baselines3's PPO defaults exactly (`models/ppo-sb3.toml`), as the paper's authors
+    /// trained.
+    pub fn sb3() -> PpoConfig {
+        PpoConfig::from_toml_str(SB3, "models/ppo-sb3.toml")
+            .expect("the SB3 PPO config is validated by the crate's tests")
     }
 
     /// Parses and validates TOML text.
@@ -183,6 +250,15 @@ impl PpoConfig {
                 ));
             }
         }
+        if let Some(a) = self.network.initial_action
+            && !(a.is_finite() && (-1.0..=1.0).contains(&a))
+        {
+            return Err(ConfigError::invalid(
+                "network.initial_action",
+                a,
+                "must lie in the action range ([0, 1] hierarchical, [-1, 1] joint)",
+            ));
+        }
         let l = self.network.log_std_init;
         if !(l.is_finite() && (-20.0..=2.0).contains(&l)) {
             return Err(ConfigError::invalid(
@@ -202,6 +278,8 @@ impl PpoConfig {
         positive("adam.epsilon", self.adam.epsilon)?;
         positive("obs_norm.clip", self.obs_norm.clip)?;
         positive("obs_norm.epsilon", self.obs_norm.epsilon)?;
+        positive("reward_norm.clip", self.reward_norm.clip)?;
+        positive("reward_norm.epsilon", self.reward_norm.epsilon)?;
         self.randomization.validate().map_err(|e| {
             ConfigError::invalid(
                 "randomization",
@@ -297,8 +375,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn shipped_config_is_sb3_defaults() {
-        let c = PpoConfig::shipped();
+    fn sb3_config_is_sb3_defaults() {
+        let c = PpoConfig::sb3();
         assert_eq!(c.n_steps, 2048);
         assert_eq!(c.batch_size, 64);
         assert_eq!(c.n_epochs, 10);
@@ -313,13 +391,30 @@ mod tests {
         assert_eq!(c.network.value_hidden, vec![64, 64]);
         assert_eq!(c.network.activation, Activation::Tanh);
         assert_eq!(c.network.log_std_init, 0.0);
+        assert_eq!(c.network.initial_action, None);
+        assert!(!c.reward_norm.enabled);
         assert_eq!(c.adam.epsilon, 1e-5);
         assert_eq!(PpoConfig::from_toml_str(&c.to_toml(), "rt").unwrap(), c);
     }
 
     #[test]
+    fn shipped_config_departs_from_sb3_in_three_fields() {
+        let c = PpoConfig::shipped();
+        let d = PpoConfig::sb3().differences(&c);
+        let names: Vec<&str> = d.iter().map(|x| x.0.as_str()).collect();
+        assert_eq!(
+            names,
+            ["n_steps", "network.initial_action", "network.log_std_init"]
+        );
+        assert_eq!(c.n_steps, 512);
+        assert_eq!(c.network.log_std_init, -0.7);
+        assert_eq!(c.network.initial_action, Some(1.0));
+        assert_eq!(PpoConfig::from_toml_str(&c.to_toml(), "rt").unwrap(), c);
+    }
+
+    #[test]
     fn malformed_files_are_typed_errors() {
-        let good = PpoConfig::shipped().to_toml();
+        let good = PpoConfig::sb3().to_toml();
         let unknown = format!("{good}\nlearning_rat = 1.0\n");
         assert!(matches!(
             PpoConfig::from_toml_str(&unknown, "x"),
@@ -338,6 +433,14 @@ mod tests {
         assert!(
             matches!(PpoConfig::from_toml_str(&bad, "x"), Err(ConfigError::Invalid { field, .. }) if field == "gamma")
         );
+        let bad = good.replace("[network]\n", "[network]\ninitial_action = 1.5\n");
+        assert!(
+            matches!(PpoConfig::from_toml_str(&bad, "x"), Err(ConfigError::Invalid { field, .. }) if field == "network.initial_action")
+        );
+        let ok = good.replace("[network]\n", "[network]\ninitial_action = 1.0\n");
+        let c = PpoConfig::from_toml_str(&ok, "x").unwrap();
+        assert_eq!(c.network.initial_action, Some(1.0));
+        assert_eq!(PpoConfig::from_toml_str(&c.to_toml(), "rt").unwrap(), c);
         let bad = good.replace("batch_size = 64", "batch_size = 0");
         assert!(
             matches!(PpoConfig::from_toml_str(&bad, "x"), Err(ConfigError::Invalid { field, .. }) if field == "batch_size")
