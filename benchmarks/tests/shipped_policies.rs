@@ -1,5 +1,6 @@
-//! The trained policies shipped in `models/policies/` (one per terrain, trained on MuJoCo with the
-//! shipped PPO defaults; reports/paper/README.md) load, are the ones `rat-bench transfer` finds,
+//! The trained policies shipped in `models/policies/` (one per terrain trained on MuJoCo with the
+//! shipped PPO defaults, reports/paper/README.md; and a planks policy trained on each of Rapier
+//! and PyBullet for the transfer report) load, are the ones `rat-bench transfer` finds,
 //! and walk their terrain on MuJoCo as the report says: a deterministic evaluation with the
 //! evaluation start noise over seeds 0..EPISODES must reach each policy's floor below.
 #![cfg(feature = "mujoco")]
@@ -38,30 +39,41 @@ fn policies_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/policies")
 }
 
+/// The policies shipped for the transfer report's source-engine axis: directory, engine, terrain.
+const OTHER_ENGINES: &[(&str, &str, &str)] = &[
+    ("pybullet-planks", "pybullet", "planks"),
+    ("rapier-planks", "rapier", "planks"),
+];
+
 #[test]
-fn one_shipped_policy_per_terrain_trained_on_mujoco() {
+fn one_shipped_policy_per_terrain_trained_on_mujoco_and_planks_on_the_others() {
     let found = discover_policies(&policies_dir()).unwrap();
-    let mut terrains: Vec<String> = found
-        .iter()
-        .map(|p| {
-            let f = p.file.as_ref().expect("a trained policy");
-            assert_eq!(f.trained.backend, "mujoco", "{}", p.label);
-            let dir = p.path.as_ref().unwrap().parent().unwrap();
-            let name = dir.file_name().unwrap().to_str().unwrap();
-            let (_, terrain, _, _) = EXPECTED
-                .iter()
-                .find(|e| e.0 == name)
-                .unwrap_or_else(|| panic!("{name} is not in EXPECTED"));
-            assert_eq!(&f.trained.terrain, terrain, "{name}");
-            // The config it was trained with and its training curve travel with the policy.
-            let config = PpoConfig::load(dir.join("config.toml")).unwrap();
-            assert_eq!(f.trained.config, config, "{name}");
-            assert!(dir.join("curve.svg").is_file(), "{name}");
-            f.trained.terrain.clone()
-        })
-        .collect();
+    let mut terrains: Vec<String> = vec![];
+    let mut others: Vec<&str> = vec![];
+    for p in &found {
+        let f = p.file.as_ref().expect("a trained policy");
+        let dir = p.path.as_ref().unwrap().parent().unwrap();
+        let name = dir.file_name().unwrap().to_str().unwrap();
+        let config = PpoConfig::load(dir.join("config.toml")).unwrap();
+        assert_eq!(f.trained.config, config, "{name}");
+        assert!(dir.join("curve.svg").is_file(), "{name}");
+        if let Some(&(dir_name, engine, terrain)) = OTHER_ENGINES.iter().find(|o| o.0 == name) {
+            assert_eq!(f.trained.backend, engine, "{name}");
+            assert_eq!(f.trained.terrain, terrain, "{name}");
+            others.push(dir_name);
+            continue;
+        }
+        assert_eq!(f.trained.backend, "mujoco", "{}", p.label);
+        let (_, terrain, _, _) = EXPECTED
+            .iter()
+            .find(|e| e.0 == name)
+            .unwrap_or_else(|| panic!("{name} is not in EXPECTED"));
+        assert_eq!(&f.trained.terrain, terrain, "{name}");
+        terrains.push(f.trained.terrain.clone());
+    }
     terrains.sort();
     assert_eq!(terrains, ["flat", "logs", "planks", "stairs", "uphill"]);
+    assert_eq!(others, ["pybullet-planks", "rapier-planks"]);
 }
 
 #[test]
