@@ -8,8 +8,8 @@
 //! - [`kinematics`]: closed-form leg IK/FK (eq. 8) and the motor-to-joint transmission;
 //! - [`mapping`]: the hierarchical action mapping (eq. 2-7) from 4 ratios to 8 joint targets;
 //! - [`cluster`]: time clusters (eq. 9) and the timing pool's filters (eq. 10-11);
-//! - [`backend`]: the thin [`PhysicsBackend`](backend::PhysicsBackend) trait engines implement;
-//! - [`env`]: the Gymnasium-style env (state eq. 12, reward eq. 13);
+//! - [`backend`]: the thin [`PhysicsBackend`] trait engines implement;
+//! - [`env`](mod@env): the Gymnasium-style env (state eq. 12, reward eq. 13);
 //! - [`policy`], [`rollout`]: the policy trait and episode summaries;
 //! - `testing` (feature `testing`): the conformance kit every backend runs.
 //!
