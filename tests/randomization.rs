@@ -58,14 +58,8 @@ fn factory(
     }
 }
 
-fn timeless(mut c: Checkpoint) -> Checkpoint {
-    c.wall_seconds = 0.0;
-    for r in &mut c.history {
-        r.wall_seconds = 0.0;
-        r.collect_seconds = 0.0;
-        r.update_seconds = 0.0;
-    }
-    c
+fn timeless(c: Checkpoint) -> Checkpoint {
+    c.without_wall_clock()
 }
 
 fn run(seed: u64, updates: usize) -> (Checkpoint, Vec<(f64, f64)>) {

@@ -69,14 +69,8 @@ fn csv_without_times(path: &Path) -> Vec<String> {
         .collect()
 }
 
-fn timeless(mut c: Checkpoint) -> Checkpoint {
-    c.wall_seconds = 0.0;
-    for r in &mut c.history {
-        r.wall_seconds = 0.0;
-        r.collect_seconds = 0.0;
-        r.update_seconds = 0.0;
-    }
-    c
+fn timeless(c: Checkpoint) -> Checkpoint {
+    c.without_wall_clock()
 }
 
 #[test]

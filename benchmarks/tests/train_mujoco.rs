@@ -40,14 +40,8 @@ fn run(out: &Path, max_updates: Option<u64>, resume: bool) -> Result<TrainSummar
     with_backend_factory!(kind, |factory| train(setup(), factory, &opts))
 }
 
-fn timeless(mut c: Checkpoint) -> Checkpoint {
-    c.wall_seconds = 0.0;
-    for r in &mut c.history {
-        r.wall_seconds = 0.0;
-        r.collect_seconds = 0.0;
-        r.update_seconds = 0.0;
-    }
-    c
+fn timeless(c: Checkpoint) -> Checkpoint {
+    c.without_wall_clock()
 }
 
 #[test]

@@ -30,14 +30,7 @@ use std::time::Duration;
 
 /// CPU time of the calling thread (ns).
 fn thread_cpu_ns() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant of the platform.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
-    ts.tv_sec as f64 * 1e9 + ts.tv_nsec as f64
+    rat_core::timing::thread_cpu_seconds().expect("the thread CPU clock is available") * 1e9
 }
 
 /// Criterion measurement of the benchmarking thread's CPU time.

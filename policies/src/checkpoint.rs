@@ -296,6 +296,19 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
+    /// The checkpoint with its wall-clock fields (run time, per-update timings) zeroed: the only
+    /// fields two runs with the same seed, envs, config and backend may differ in. Compare
+    /// `a.without_wall_clock() == b.without_wall_clock()` to check bit-identical training.
+    pub fn without_wall_clock(mut self) -> Checkpoint {
+        self.wall_seconds = 0.0;
+        for r in &mut self.history {
+            r.wall_seconds = 0.0;
+            r.collect_seconds = 0.0;
+            r.update_seconds = 0.0;
+        }
+        self
+    }
+
     /// Saves atomically to `path`.
     ///
     /// # Errors

@@ -42,14 +42,8 @@ fn setup(seed: u64, envs: usize, config: PpoConfig, spec: EnvSpec) -> TrainSetup
 }
 
 /// The checkpoint without its wall-clock fields, which are the only ones allowed to differ.
-fn timeless(mut c: Checkpoint) -> Checkpoint {
-    c.wall_seconds = 0.0;
-    for r in &mut c.history {
-        r.wall_seconds = 0.0;
-        r.collect_seconds = 0.0;
-        r.update_seconds = 0.0;
-    }
-    c
+fn timeless(c: Checkpoint) -> Checkpoint {
+    c.without_wall_clock()
 }
 
 fn train(s: TrainSetup, updates: usize) -> Trainer<Treadmill> {

@@ -21,13 +21,9 @@ use std::ffi::CString;
 use std::time::Duration;
 
 fn thread_cpu() -> Duration {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes into the timespec it is given.
-    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+    Duration::from_secs_f64(
+        rat_core::timing::thread_cpu_seconds().expect("the thread CPU clock is available"),
+    )
 }
 
 /// A settled standing robot on `terrain` and a snapshot of that state.
