@@ -131,6 +131,41 @@ pub struct BodySample {
     pub angular_velocity: Vector3<f64>,
 }
 
+/// Checks the arguments of [`CanonicalBackend::simulate`]: a positive, finite timestep and
+/// duration (s) and a finite gravity (m/s^2). Every engine calls it before building anything.
+///
+/// # Errors
+/// [`BackendError::Build`] naming `engine` and the offending argument.
+///
+/// ```
+/// use rat_core::canonical::check_simulate_arguments;
+/// assert!(check_simulate_arguments("mujoco", 9.81, 0.002, 1.0).is_ok());
+/// assert!(check_simulate_arguments("mujoco", 9.81, 0.0, 1.0).is_err());
+/// assert!(check_simulate_arguments("mujoco", f64::NAN, 0.002, 1.0).is_err());
+/// ```
+pub fn check_simulate_arguments(
+    engine: &str,
+    gravity_mps2: f64,
+    timestep_s: f64,
+    duration_s: f64,
+) -> Result<(), BackendError> {
+    let build = |message: String| BackendError::Build {
+        backend: engine.to_string(),
+        message,
+    };
+    for (what, v) in [("timestep", timestep_s), ("duration", duration_s)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(build(format!("{what} {v} s must be positive and finite")));
+        }
+    }
+    if !gravity_mps2.is_finite() {
+        return Err(build(format!(
+            "gravity {gravity_mps2} m/s^2 must be finite"
+        )));
+    }
+    Ok(())
+}
+
 /// Engines that can build the canonical scenes.
 pub trait CanonicalBackend {
     /// Engine name.

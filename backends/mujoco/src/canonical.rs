@@ -118,11 +118,7 @@ impl CanonicalBackend for MujocoBackend {
         timestep_s: f64,
         duration_s: f64,
     ) -> Result<Vec<BodySample>, BackendError> {
-        if !(duration_s.is_finite() && duration_s > 0.0) {
-            return Err(build_err(format!(
-                "duration {duration_s} s must be positive"
-            )));
-        }
+        rat_core::canonical::check_simulate_arguments(NAME, gravity_mps2, timestep_s, duration_s)?;
         crate::check_runtime()?;
         guard::install();
         let xml = canonical_mjcf(scene, gravity_mps2, timestep_s)?;

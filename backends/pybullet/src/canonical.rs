@@ -90,15 +90,12 @@ impl CanonicalBackend for PyBulletBackend {
         timestep_s: f64,
         duration_s: f64,
     ) -> Result<Vec<BodySample>, BackendError> {
-        if !(timestep_s.is_finite()
-            && timestep_s > 0.0
-            && duration_s.is_finite()
-            && duration_s > 0.0)
-        {
-            return Err(build_err(format!(
-                "timestep {timestep_s} s and duration {duration_s} s must be positive"
-            )));
-        }
+        rat_core::canonical::check_simulate_arguments(
+            BACKEND,
+            gravity_mps2,
+            timestep_s,
+            duration_s,
+        )?;
         let (kind, args) = match scene {
             CanonicalScene::FreeFall(s) => ("free_fall", serde_json::to_string(s)),
             CanonicalScene::Pendulum(s) => ("pendulum", serde_json::to_string(s)),

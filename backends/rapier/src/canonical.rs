@@ -193,18 +193,7 @@ impl CanonicalBackend for RapierBackend {
         timestep_s: f64,
         duration_s: f64,
     ) -> Result<Vec<BodySample>, BackendError> {
-        for (what, v) in [("timestep", timestep_s), ("duration", duration_s)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(build_err(format!(
-                    "{what} {v} s must be positive and finite"
-                )));
-            }
-        }
-        if !gravity_mps2.is_finite() {
-            return Err(build_err(format!(
-                "gravity {gravity_mps2} m/s^2 must be finite"
-            )));
-        }
+        rat_core::canonical::check_simulate_arguments(NAME, gravity_mps2, timestep_s, duration_s)?;
         let (mut w, body) = world(scene, gravity_mps2, timestep_s)?;
         let n = (duration_s / timestep_s).round() as usize;
         let mut out = Vec::with_capacity(n + 1);
