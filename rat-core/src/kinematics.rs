@@ -759,6 +759,30 @@ mod tests {
                 "leg {leg}: {p:?} -> {q:?}");
         }
 
+        /// Each lane of the four-leg solver is the scalar solver's answer bit for bit, for
+        /// reachable and unreachable targets alike (x, z in metres, up to twice the reach).
+        #[test]
+        fn four_leg_solver_lanes_equal_the_scalar_solver(
+            u in proptest::array::uniform4(0.0f64..=2.0),
+            ang in proptest::array::uniform4(-PI..PI),
+        ) {
+            let g = geometries();
+            let p = IkParams4::new([0, 1, 2, 3].map(|i| g[i].ik_params()));
+            let x: F4 = std::array::from_fn(|i| u[i] * g[i].reach().1 * ang[i].sin());
+            let z: F4 = std::array::from_fn(|i| -u[i] * g[i].reach().1 * ang[i].cos());
+            let plain = solve4(&p, x, z);
+            for i in 0..4 {
+                let s = solve(g[i].ik_params(), x[i], z[i]);
+                prop_assert_eq!(s.ok, plain.ok[i]);
+                if s.ok {
+                    prop_assert_eq!(s.q1.to_bits(), plain.q1[i].to_bits());
+                    prop_assert_eq!(s.q2.to_bits(), plain.q2[i].to_bits());
+                    prop_assert_eq!(s.hip.to_bits(), plain.hip[i].to_bits());
+                    prop_assert_eq!(s.knee.to_bits(), plain.knee[i].to_bits());
+                }
+            }
+        }
+
         /// Motor signals -> joints -> motor signals is the identity where the tendon is taut.
         #[test]
         fn transmission_is_a_bijection_on_reachable_set(leg in 0usize..4, u in 0.0f64..=1.0, ang in -PI..PI) {

@@ -9,6 +9,9 @@
 //! ```
 
 use crate::backend::{InitialState, PhysicsBackend, SensorFrame};
+use crate::canonical::{
+    self, BodySample, CanonicalBackend, CanonicalScene, FreeFallSpec, PendulumSpec, SlidingBoxSpec,
+};
 use crate::env::Env;
 use crate::error::BackendError;
 use crate::leg::{JointKind, Leg, joint_index};
@@ -345,6 +348,199 @@ pub fn servo_step<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, Backend
     Ok(())
 }
 
+/// How far a backend may depart from the analytic answers of the canonical scenes (see
+/// [`canonical`](crate::canonical)); each figure is a relative error (dimensionless) unless named.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CanonicalTolerances {
+    /// Free fall for 1 s at dt = 2 ms: `|drop / (g t^2 / 2) - 1|`.
+    pub free_fall: f64,
+    /// Pendulum period over 6 s at dt = 1 ms: `|period / exact period - 1|`.
+    pub pendulum_period: f64,
+    /// Pendulum energy drift over the same run: `max |E(t) - E(0)| / (m g L)`.
+    pub pendulum_energy_drift: f64,
+    /// Sliding box at dt = 2 ms: `|stopping distance / (v0^2 / 2a) - 1|`.
+    pub sliding_box: f64,
+}
+
+impl Default for CanonicalTolerances {
+    /// 1 % on free fall and the period, 5 % of `m g L` of energy drift, 15 % on the stopping
+    /// distance (soft-contact engines creep a little before they stick).
+    fn default() -> Self {
+        CanonicalTolerances {
+            free_fall: 0.01,
+            pendulum_period: 0.01,
+            pendulum_energy_drift: 0.05,
+            sliding_box: 0.15,
+        }
+    }
+}
+
+/// Gravity of the canonical checks (m/s^2, along `-z`).
+const G: f64 = 9.81;
+
+fn simulate<B: CanonicalBackend>(
+    check: &'static str,
+    scene: &CanonicalScene,
+    timestep_s: f64,
+    duration_s: f64,
+) -> Result<Vec<BodySample>, ConformanceFailure> {
+    let traj = B::simulate(scene, G, timestep_s, duration_s).map_err(backend_err(check))?;
+    let expected = ((duration_s / timestep_s).round() as usize).saturating_add(1);
+    if traj.len() != expected {
+        return Err(fail(
+            check,
+            format!(
+                "{} samples for {duration_s} s at {timestep_s} s, expected {expected} (the initial \
+                 state and one per step)",
+                traj.len()
+            ),
+        ));
+    }
+    if let Some(s) = traj
+        .iter()
+        .find(|s| !(s.position.iter().chain(s.velocity.iter())).all(|v| v.is_finite()))
+    {
+        return Err(fail(
+            check,
+            format!("non-finite state at t = {} s: {s:?}", s.t),
+        ));
+    }
+    Ok(traj)
+}
+
+fn within(check: &'static str, c: Option<canonical::SceneComparison>, tol: f64) -> Outcome {
+    let c = c.ok_or_else(|| fail(check, "the trajectory gives no measurement"))?;
+    if c.relative_error.abs() > tol {
+        return Err(fail(
+            check,
+            format!(
+                "{}: {:.6} against the analytic {:.6} (relative error {:+.4}, tolerance {tol})",
+                c.quantity, c.measured, c.analytic, c.relative_error
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The canonical free fall matches `g t^2 / 2` after 1 s.
+///
+/// # Errors
+/// [`ConformanceFailure`] with the measured and analytic drops (m).
+pub fn canonical_free_fall<B: CanonicalBackend>(tol: &CanonicalTolerances) -> Outcome {
+    const C: &str = "canonical_free_fall";
+    let s = FreeFallSpec::default();
+    let traj = simulate::<B>(C, &CanonicalScene::FreeFall(s), 0.002, 1.0)?;
+    within(C, canonical::compare_free_fall(&s, G, &traj), tol.free_fall)
+}
+
+/// The canonical pendulum starts at its initial angle, swings with the exact (elliptic) period and
+/// keeps its energy.
+///
+/// # Errors
+/// [`ConformanceFailure`] with the angle (rad), period (s) or drift (fraction of `m g L`).
+pub fn canonical_pendulum<B: CanonicalBackend>(tol: &CanonicalTolerances) -> Outcome {
+    const C: &str = "canonical_pendulum";
+    let p = PendulumSpec::default();
+    let traj = simulate::<B>(C, &CanonicalScene::Pendulum(p), 0.001, 6.0)?;
+    let a0 = p.angle_of(&traj[0].position);
+    if (a0 - p.initial_angle_rad).abs() > 1e-6 {
+        return Err(fail(
+            C,
+            format!("starts at {a0:.6} rad, not {:.6} rad", p.initial_angle_rad),
+        ));
+    }
+    within(
+        C,
+        canonical::compare_pendulum_period(&p, G, &traj),
+        tol.pendulum_period,
+    )?;
+    let drift = canonical::pendulum_energy_drift(&p, G, &traj)
+        .ok_or_else(|| fail(C, "no energy drift from an empty trajectory"))?;
+    if drift > tol.pendulum_energy_drift {
+        return Err(fail(
+            C,
+            format!(
+                "energy drift {drift:.4} m g L over 6 s (tolerance {})",
+                tol.pendulum_energy_drift
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The canonical box sliding down a slope stops where Coulomb friction says, within 2 s.
+///
+/// # Errors
+/// [`ConformanceFailure`] with the measured and analytic stopping distances (m), or when the box
+/// never stops.
+pub fn canonical_sliding_box<B: CanonicalBackend>(tol: &CanonicalTolerances) -> Outcome {
+    const C: &str = "canonical_sliding_box";
+    let b = SlidingBoxSpec::default();
+    let traj = simulate::<B>(C, &CanonicalScene::SlidingBox(b), 0.002, 2.0)?;
+    within(
+        C,
+        canonical::compare_sliding_box(&b, G, &traj),
+        tol.sliding_box,
+    )
+}
+
+/// Every argument [`check_simulate_arguments`](crate::canonical::check_simulate_arguments)
+/// rejects (zero, negative or non-finite timestep or duration, non-finite gravity) is a
+/// [`BackendError::Build`] from the backend, not a panic or a trajectory.
+///
+/// # Errors
+/// [`ConformanceFailure`] naming the argument that was accepted or gave another error.
+pub fn canonical_bad_arguments<B: CanonicalBackend>() -> Outcome {
+    const C: &str = "canonical_bad_arguments";
+    let scene = CanonicalScene::FreeFall(FreeFallSpec::default());
+    let cases = [
+        ("timestep 0 s", G, 0.0, 1.0),
+        ("timestep -0.002 s", G, -0.002, 1.0),
+        ("timestep NaN", G, f64::NAN, 1.0),
+        ("duration 0 s", G, 0.002, 0.0),
+        ("duration -1 s", G, 0.002, -1.0),
+        ("duration infinite", G, 0.002, f64::INFINITY),
+        ("gravity NaN", f64::NAN, 0.002, 1.0),
+    ];
+    for (what, g, dt, t) in cases {
+        match B::simulate(&scene, g, dt, t) {
+            Err(BackendError::Build { .. }) => {}
+            Err(e) => return Err(fail(C, format!("{what}: {e}, not a build error"))),
+            Ok(traj) => {
+                return Err(fail(
+                    C,
+                    format!("{what} was accepted ({} samples)", traj.len()),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Generates one `#[test]` per canonical-scene check for the engine `$backend:
+/// CanonicalBackend`, with `$tol: CanonicalTolerances`.
+#[macro_export]
+macro_rules! canonical_tests {
+    ($backend:ty, $tol:expr) => {
+        #[test]
+        fn canonical_free_fall() {
+            $crate::testing::canonical_free_fall::<$backend>(&$tol).unwrap();
+        }
+        #[test]
+        fn canonical_pendulum() {
+            $crate::testing::canonical_pendulum::<$backend>(&$tol).unwrap();
+        }
+        #[test]
+        fn canonical_sliding_box() {
+            $crate::testing::canonical_sliding_box::<$backend>(&$tol).unwrap();
+        }
+        #[test]
+        fn canonical_bad_arguments() {
+            $crate::testing::canonical_bad_arguments::<$backend>().unwrap();
+        }
+    };
+}
+
 /// Generates one `#[test]` per conformance check for a backend built by `$build: Fn(&Scene) ->
 /// Result<B, BackendError>`.
 #[macro_export]
@@ -375,4 +571,160 @@ macro_rules! conformance_tests {
             $crate::testing::servo_step($build).unwrap();
         }
     };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::UnitQuaternion;
+
+    /// An "engine" that integrates the canonical scenes' own equations (RK4, 10 substeps per
+    /// step); `GRAVITY_PERCENT` adds that many percent to its gravity and `CHECKS` says whether it validates arguments.
+    struct Reference<const CHECKS: bool, const GRAVITY_PERCENT: i32>;
+
+    impl<const CHECKS: bool, const GRAVITY_PERCENT: i32> CanonicalBackend
+        for Reference<CHECKS, GRAVITY_PERCENT>
+    {
+        fn engine_name() -> &'static str {
+            "reference"
+        }
+
+        fn simulate(
+            scene: &CanonicalScene,
+            gravity_mps2: f64,
+            timestep_s: f64,
+            duration_s: f64,
+        ) -> Result<Vec<BodySample>, BackendError> {
+            if CHECKS {
+                canonical::check_simulate_arguments(
+                    "reference",
+                    gravity_mps2,
+                    timestep_s,
+                    duration_s,
+                )?;
+            } else if !(timestep_s > 0.0 && duration_s.is_finite() && duration_s > 0.0) {
+                // Accepts nonsense and answers with garbage.
+                return Ok(vec![]);
+            }
+            let g = gravity_mps2 * (1.0 + f64::from(GRAVITY_PERCENT) / 100.0);
+            let n = (duration_s / timestep_s).round() as usize;
+            let sample =
+                |t: f64, position: Vector3<f64>, velocity: Vector3<f64>, w: f64| BodySample {
+                    t,
+                    position,
+                    velocity,
+                    orientation: UnitQuaternion::identity(),
+                    angular_velocity: Vector3::new(0.0, w, 0.0),
+                };
+            let mut out = Vec::with_capacity(n + 1);
+            match *scene {
+                CanonicalScene::FreeFall(s) => {
+                    for k in 0..=n {
+                        let t = k as f64 * timestep_s;
+                        out.push(sample(
+                            t,
+                            Vector3::new(0.0, 0.0, s.height_m - 0.5 * g * t * t),
+                            Vector3::new(0.0, 0.0, -g * t),
+                            0.0,
+                        ));
+                    }
+                }
+                CanonicalScene::Pendulum(p) => {
+                    let w2 = p.mass_kg * g * p.length_m / p.inertia();
+                    let f = |th: f64| -w2 * th.sin();
+                    let (mut th, mut om) = (p.initial_angle_rad, 0.0f64);
+                    let h = timestep_s / 10.0;
+                    for k in 0..=n {
+                        let pos = Vector3::new(
+                            -p.length_m * th.sin(),
+                            0.0,
+                            p.pivot_height_m - p.length_m * th.cos(),
+                        );
+                        out.push(sample(k as f64 * timestep_s, pos, Vector3::zeros(), om));
+                        for _ in 0..10 {
+                            let (k1t, k1o) = (om, f(th));
+                            let (k2t, k2o) = (om + 0.5 * h * k1o, f(th + 0.5 * h * k1t));
+                            let (k3t, k3o) = (om + 0.5 * h * k2o, f(th + 0.5 * h * k2t));
+                            let (k4t, k4o) = (om + h * k3o, f(th + h * k3t));
+                            th += h / 6.0 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t);
+                            om += h / 6.0 * (k1o + 2.0 * k2o + 2.0 * k3o + k4o);
+                        }
+                    }
+                }
+                CanonicalScene::SlidingBox(b) => {
+                    let a = b.deceleration(g).expect("the default box stops");
+                    let stop = b.initial_speed_mps / a;
+                    for k in 0..=n {
+                        let t = (k as f64 * timestep_s).min(stop);
+                        let v = b.initial_speed_mps - a * t;
+                        let s = b.initial_speed_mps * t - 0.5 * a * t * t;
+                        out.push(sample(
+                            k as f64 * timestep_s,
+                            b.initial_position() + b.downhill() * s,
+                            b.downhill() * v,
+                            0.0,
+                        ));
+                    }
+                }
+            }
+            Ok(out)
+        }
+    }
+
+    type Exact = Reference<true, 0>;
+
+    #[test]
+    fn the_reference_engine_passes_the_canonical_kit() {
+        let tol = CanonicalTolerances {
+            free_fall: 1e-12,
+            pendulum_period: 1e-4,
+            pendulum_energy_drift: 1e-6,
+            sliding_box: 1e-2,
+        };
+        canonical_free_fall::<Exact>(&tol).unwrap();
+        canonical_pendulum::<Exact>(&tol).unwrap();
+        canonical_sliding_box::<Exact>(&tol).unwrap();
+        canonical_bad_arguments::<Exact>().unwrap();
+    }
+
+    #[test]
+    fn three_percent_too_much_gravity_fails_free_fall_and_pendulum() {
+        type Heavy = Reference<true, 3>;
+        let tol = CanonicalTolerances::default();
+        let e = canonical_free_fall::<Heavy>(&tol).unwrap_err();
+        assert_eq!(e.check, "canonical_free_fall");
+        assert!(e.detail.contains("+0.03"), "{e}");
+        // The period scales with g^-1/2: 1.5 % short.
+        let e = canonical_pendulum::<Heavy>(&tol).unwrap_err();
+        assert!(e.detail.contains("-0.01"), "{e}");
+        // The stopping distance scales with 1/g: 3 % short, inside 15 %.
+        canonical_sliding_box::<Heavy>(&tol).unwrap();
+    }
+
+    #[test]
+    fn an_engine_that_accepts_bad_arguments_fails() {
+        let e = canonical_bad_arguments::<Reference<false, 0>>().unwrap_err();
+        assert!(e.detail.contains("timestep 0 s was accepted"), "{e}");
+    }
+
+    #[test]
+    fn a_trajectory_of_the_wrong_length_fails() {
+        // 1 s at 3 ms rounds to 333 steps: the initial state and one sample per step.
+        let t = simulate::<Exact>(
+            "len",
+            &CanonicalScene::FreeFall(FreeFallSpec::default()),
+            0.003,
+            1.0,
+        )
+        .unwrap();
+        assert_eq!(t.len(), 334);
+        let e = simulate::<Reference<false, 0>>(
+            "len",
+            &CanonicalScene::FreeFall(FreeFallSpec::default()),
+            0.0,
+            1.0,
+        )
+        .unwrap_err();
+        assert!(e.detail.contains("0 samples"), "{e}");
+    }
 }

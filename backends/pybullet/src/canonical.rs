@@ -157,45 +157,7 @@ impl CanonicalBackend for PyBulletBackend {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rat_core::canonical::{self, FreeFallSpec, PendulumSpec, SlidingBoxSpec};
+    use rat_core::testing::CanonicalTolerances;
 
-    #[test]
-    fn free_fall_matches_gravity() {
-        let s = FreeFallSpec::default();
-        let traj =
-            PyBulletBackend::simulate(&CanonicalScene::FreeFall(s), 9.81, 0.002, 1.0).unwrap();
-        let c = canonical::compare_free_fall(&s, 9.81, &traj).unwrap();
-        assert!(c.relative_error.abs() < 0.01, "{c:?}");
-    }
-
-    #[test]
-    fn pendulum_period() {
-        let p = PendulumSpec::default();
-        let traj =
-            PyBulletBackend::simulate(&CanonicalScene::Pendulum(p), 9.81, 0.001, 6.0).unwrap();
-        let c = canonical::compare_pendulum_period(&p, 9.81, &traj).unwrap();
-        assert!(c.relative_error.abs() < 0.01, "{c:?}");
-        assert!((p.angle_of(&traj[0].position) - p.initial_angle_rad).abs() < 1e-6);
-    }
-
-    #[test]
-    fn sliding_box_stops_near_the_analytic_distance() {
-        let b = SlidingBoxSpec::default();
-        let traj =
-            PyBulletBackend::simulate(&CanonicalScene::SlidingBox(b), 9.81, 0.002, 1.5).unwrap();
-        let c = canonical::compare_sliding_box(&b, 9.81, &traj).unwrap();
-        assert!(c.relative_error.abs() < 0.15, "{c:?}");
-    }
-
-    #[test]
-    fn bad_duration_is_a_typed_error() {
-        let e = PyBulletBackend::simulate(
-            &CanonicalScene::FreeFall(FreeFallSpec::default()),
-            9.81,
-            0.002,
-            -1.0,
-        )
-        .unwrap_err();
-        assert!(matches!(e, BackendError::Build { .. }));
-    }
+    rat_core::canonical_tests!(PyBulletBackend, CanonicalTolerances::default());
 }

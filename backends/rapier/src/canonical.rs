@@ -251,55 +251,26 @@ fn initial_sample(scene: &CanonicalScene) -> BodySample {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rat_core::canonical::{self, FreeFallSpec, PendulumSpec, SlidingBoxSpec};
+    use rat_core::canonical::{self, FreeFallSpec};
+    use rat_core::testing::CanonicalTolerances;
+
+    // Rapier's contacts are stiff: its box stops within 5 % of Coulomb's distance.
+    rat_core::canonical_tests!(
+        RapierBackend,
+        CanonicalTolerances {
+            sliding_box: 0.05,
+            ..CanonicalTolerances::default()
+        }
+    );
 
     #[test]
-    fn free_fall_matches_gravity() {
+    fn free_fall_is_semi_implicit_euler() {
         let s = FreeFallSpec::default();
         let traj = RapierBackend::simulate(&CanonicalScene::FreeFall(s), 9.81, 0.002, 1.0)
             .expect("simulate");
-        assert_eq!(traj.len(), 501);
         let c = canonical::compare_free_fall(&s, 9.81, &traj).expect("comparison");
         // Semi-implicit Euler: the drop after n steps is g dt^2 n (n + 1) / 2, 0.2 % above g t^2 / 2.
         assert!(c.relative_error > 0.0 && c.relative_error < 0.003, "{c:?}");
-    }
-
-    #[test]
-    fn pendulum_period_and_energy() {
-        let p = PendulumSpec::default();
-        let traj = RapierBackend::simulate(&CanonicalScene::Pendulum(p), 9.81, 0.001, 6.0)
-            .expect("simulate");
-        let first = &traj[1];
-        assert!(
-            (p.angle_of(&first.position) - p.initial_angle_rad).abs() < 0.01,
-            "{first:?}"
-        );
-        let c = canonical::compare_pendulum_period(&p, 9.81, &traj).expect("comparison");
-        assert!(c.relative_error.abs() < 0.01, "{c:?}");
-        let drift = canonical::pendulum_energy_drift(&p, 9.81, &traj).expect("drift");
-        assert!(drift < 0.05, "energy drift {drift}");
-    }
-
-    #[test]
-    fn sliding_box_stops_where_coulomb_says() {
-        let b = SlidingBoxSpec::default();
-        let traj = RapierBackend::simulate(&CanonicalScene::SlidingBox(b), 9.81, 0.002, 2.0)
-            .expect("simulate");
-        let c = canonical::compare_sliding_box(&b, 9.81, &traj).expect("the box stops");
-        assert!(c.relative_error.abs() < 0.05, "{c:?}");
-    }
-
-    #[test]
-    fn bad_arguments_are_build_errors() {
-        let s = CanonicalScene::FreeFall(FreeFallSpec::default());
-        assert!(matches!(
-            RapierBackend::simulate(&s, 9.81, 0.0, 1.0),
-            Err(BackendError::Build { .. })
-        ));
-        assert!(matches!(
-            RapierBackend::simulate(&s, f64::NAN, 0.002, 1.0),
-            Err(BackendError::Build { .. })
-        ));
     }
 
     #[test]
