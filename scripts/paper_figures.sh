@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Regenerates the figures and tables of reports/paper/ from the training runs in RUNS (default
 # /work/runs/paper, the layout of reports/paper/README.md: hier/<terrain>_s<seed>/ and
-# joint/<terrain>_s0/ and _s1/) and the shipped policies in models/policies/.
+# joint/<terrain>_s0/, _s1/ and _s2/) and the shipped policies in models/policies/.
 #
 #   scripts/paper_figures.sh [RUNS]
 #
@@ -39,9 +39,9 @@ for t in flat planks; do
   # Target: 90 % of the hierarchical run's final distance per episode.
   target=$(python3 -c "import csv; r=list(csv.DictReader(open('$runs/hier/${t}_s0/progress.csv'))); print(0.9 * float(r[-1]['mean_distance_m']))")
   "$bench" curves --x physics_steps --y mean_distance_m --target "$target" \
-    --title "$t: joint space (seeds 0, 1) vs hierarchical (seed 0), distance per episode" \
+    --title "$t: joint space (seeds 0, 1, 2) vs hierarchical (seed 0), distance per episode" \
     --y-label "mean distance per episode (m, last 100 episodes)" \
-    --series "hierarchical=$runs/hier/${t}_s0" --series "joint=$runs/joint/${t}_s0,$runs/joint/${t}_s1" \
+    --series "hierarchical=$runs/hier/${t}_s0" --series "joint=$runs/joint/${t}_s0,$runs/joint/${t}_s1,$runs/joint/${t}_s2" \
     --out "$out/joint_$t.svg" 2>/dev/null > "$out/joint_$t.md"
 done
 

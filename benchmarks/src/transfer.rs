@@ -156,6 +156,14 @@ pub struct CellMetrics {
     pub cost_of_transport: Option<f64>,
     /// Mean distance here / mean distance on the reference engine.
     pub distance_retention: Option<f64>,
+    /// Mean distance of this policy on its reference engine, same terrain and seeds (m).
+    pub reference_distance_m: Option<f64>,
+    /// The farthest mean distance any evaluated gait (every policy and the trot) walks on this
+    /// engine and terrain, over this policy's reference distance: the retention this policy would
+    /// have if it walked here like the best gait the report knows for this engine. A lower bound
+    /// on what the engine allows in this action space, so a `distance_retention` short of the
+    /// aim with `best_here_retention` short of it too is the engine's limit, not the policy's.
+    pub best_here_retention: Option<f64>,
     /// RMS distance between this engine's and the reference engine's body trajectories (same seed,
     /// per RL step), averaged over episodes (m).
     pub rms_position_vs_reference_m: Option<f64>,
@@ -291,7 +299,14 @@ pub type Evaluation = (TransferReport, Vec<Vec<EpisodeRecord>>, Vec<CellKey>);
 type Slot = Mutex<Option<Result<Vec<EpisodeRecord>, BenchError>>>;
 
 /// Per engine pair: source, target, distance retentions, (source, target) pass rates.
-type PairStats = (String, String, Vec<f64>, Vec<(f64, f64)>);
+/// Source, target, retentions, (source, target) pass rates, (terrain, best-here retention).
+type PairStats = (
+    String,
+    String,
+    Vec<f64>,
+    Vec<(f64, f64)>,
+    Vec<(String, f64)>,
+);
 
 /// Evaluates every policy on every engine and terrain.
 ///
@@ -444,12 +459,15 @@ pub fn evaluate(cfg: &TransferConfig) -> Result<Evaluation, BenchError> {
             ),
             cost_of_transport: (!cots.is_empty()).then(|| mean(&cots)),
             distance_retention: ref_mean.filter(|m| m.abs() > 1e-6).map(|m| md / m),
+            reference_distance_m: ref_mean,
+            best_here_retention: None,
             rms_position_vs_reference_m: (!rms.is_empty()).then(|| mean(&rms)),
             imu_velocity_correlation: (!cv.is_empty()).then(|| mean(&cv)),
             imu_gyro_correlation: (!cg.is_empty()).then(|| mean(&cg)),
             reference_backend: refb.map(|b| b.name().to_string()).unwrap_or_default(),
         });
     }
+    fill_best_here(&mut cells);
     let report = TransferReport {
         backends: cfg.backends.iter().map(|b| b.name().to_string()).collect(),
         terrains: cfg.terrains.clone(),
@@ -461,6 +479,24 @@ pub fn evaluate(cfg: &TransferConfig) -> Result<Evaluation, BenchError> {
         wall_seconds: t0.elapsed().as_secs_f64(),
     };
     Ok((report, records, keys))
+}
+
+/// Sets every cell's [`CellMetrics::best_here_retention`]: the farthest mean distance on the cell's
+/// engine and terrain over the cell's reference distance (`None` without a positive reference).
+pub fn fill_best_here(cells: &mut [CellMetrics]) {
+    let best: Vec<f64> = cells
+        .iter()
+        .map(|c| {
+            cells
+                .iter()
+                .filter(|o| o.target_backend == c.target_backend && o.terrain == c.terrain)
+                .map(|o| o.mean_distance_m)
+                .fold(f64::NEG_INFINITY, f64::max)
+        })
+        .collect();
+    for (c, b) in cells.iter_mut().zip(best) {
+        c.best_here_retention = c.reference_distance_m.filter(|m| *m > 1e-6).map(|m| b / m);
+    }
 }
 
 /// One policy trained without (`X`) and with (`X-dr`) domain randomisation, compared on one other
@@ -546,7 +582,7 @@ pub fn reading(cells: &[CellMetrics]) -> Vec<String> {
         {
             Some(i) => &mut pairs[i],
             None => {
-                pairs.push((key.0, key.1, vec![], vec![]));
+                pairs.push((key.0, key.1, vec![], vec![], vec![]));
                 pairs.last_mut().expect("just pushed")
             }
         };
@@ -556,8 +592,11 @@ pub fn reading(cells: &[CellMetrics]) -> Vec<String> {
         if let Some(o) = own {
             entry.3.push((o.pass_rate, c.pass_rate));
         }
+        if let Some(b) = c.best_here_retention {
+            entry.4.push((c.terrain.clone(), b));
+        }
     }
-    for (s, t, ret, pass) in &pairs {
+    for (s, t, ret, pass, best) in &pairs {
         let r = mean(ret);
         let (ps, pt) = (
             mean(&pass.iter().map(|p| p.0).collect::<Vec<_>>()),
@@ -570,8 +609,43 @@ pub fn reading(cells: &[CellMetrics]) -> Vec<String> {
         } else {
             "does not transfer"
         };
+        let bound = if best.is_empty() {
+            String::new()
+        } else {
+            // Per terrain, the mean over this pair's policies; the terrains where even the best
+            // gait on the target engine stays under the aim.
+            let mut capped = vec![];
+            for terrain in best
+                .iter()
+                .map(|b| b.0.as_str())
+                .collect::<std::collections::BTreeSet<_>>()
+            {
+                let b = mean(
+                    &best
+                        .iter()
+                        .filter(|x| x.0 == terrain)
+                        .map(|x| x.1)
+                        .collect::<Vec<_>>(),
+                );
+                if b < 0.8 {
+                    capped.push(format!("{terrain} ({:.0} %)", 100.0 * b));
+                }
+            }
+            format!(
+                " The farthest-walking gait evaluated on {t} reaches {:.0} % of the same {s} distances on average{}.",
+                100.0 * mean(&best.iter().map(|b| b.1).collect::<Vec<_>>()),
+                if capped.is_empty() {
+                    String::new()
+                } else {
+                    format!(
+                        "; under 80 % on {}: there no evaluated gait meets the aim, the shortfall is the engine's",
+                        capped.join(", ")
+                    )
+                }
+            )
+        };
         out.push(format!(
-            "{s} -> {t}: {verdict}: trained gaits keep {:.0} % of their forward distance on average (aim: 80 %), pass rate {:.2} on {s} vs {:.2} on {t}.",
+            "{s} -> {t}: {verdict}: trained gaits keep {:.0} % of their forward distance on average (aim: 80 %), pass rate {:.2} on {s} vs {:.2} on {t}.{bound}",
             100.0 * r,
             ps,
             pt
@@ -710,12 +784,12 @@ pub fn markdown(r: &TransferReport) -> String {
             ));
         }
     }
-    s.push_str("\nRetention and trajectory figures compare each engine with the policy's reference engine (where it was trained; MuJoCo, the paper's engine, for the trot) on the same seeds. Cost of transport is the servos' positive mechanical work over m g d.\n");
+    s.push_str("\nRetention and trajectory figures compare each engine with the policy's reference engine (where it was trained; MuJoCo, the paper's engine, for the trot) on the same seeds. \"Best here\" is the farthest mean distance any evaluated gait walks on that engine and terrain over the policy's reference distance: what the policy would keep if it walked there like the best gait known for that engine (below 0.80, no evaluated gait meets the aim on that engine). Cost of transport is the servos' positive mechanical work over m g d.\n");
     for t in &r.terrains {
-        s.push_str(&format!("\n## {t}\n\n| policy | engine | pass | falls | distance (m) | speed (m/s) | CoT | retention | RMS traj (m) | IMU vel corr | gyro corr |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"));
+        s.push_str(&format!("\n## {t}\n\n| policy | engine | pass | falls | distance (m) | speed (m/s) | CoT | retention | best here | RMS traj (m) | IMU vel corr | gyro corr |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"));
         for c in r.cells.iter().filter(|c| &c.terrain == t) {
             s.push_str(&format!(
-                "| {} | {} | {:.2} | {:.2} | {:.2} +- {:.2} | {:.3} | {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {:.2} | {:.2} | {:.2} +- {:.2} | {:.3} | {} | {} | {} | {} | {} | {} |\n",
                 c.policy,
                 c.target_backend,
                 c.pass_rate,
@@ -725,6 +799,7 @@ pub fn markdown(r: &TransferReport) -> String {
                 c.mean_speed_mps,
                 fmt_opt(c.cost_of_transport, 2),
                 fmt_opt(c.distance_retention, 2),
+                fmt_opt(c.best_here_retention, 2),
                 fmt_opt(c.rms_position_vs_reference_m, 3),
                 fmt_opt(c.imu_velocity_correlation, 2),
                 fmt_opt(c.imu_gyro_correlation, 2)
@@ -931,6 +1006,8 @@ mod tests {
             mean_speed_mps: dist / 18.8,
             cost_of_transport: None,
             distance_retention: Some(dist / if policy.ends_with("-dr") { 2.0 } else { 3.0 }),
+            reference_distance_m: Some(if policy.ends_with("-dr") { 2.0 } else { 3.0 }),
+            best_here_retention: None,
             rms_position_vs_reference_m: None,
             imu_velocity_correlation: None,
             imu_gyro_correlation: None,
@@ -964,5 +1041,39 @@ mod tests {
         assert_eq!(q.distance_retention, [Some(0.5), Some(0.9)]);
         let text = reading(&cells).join("\n");
         assert!(text.contains("retention 50 % without, 90 % with"), "{text}");
+    }
+
+    #[test]
+    fn best_here_is_the_farthest_gait_on_the_engine_over_the_reference_distance() {
+        let p = "ppo-mujoco-planks-s0";
+        let mut cells = vec![
+            cell(p, "mujoco", "planks", 3.0, 0.9),
+            cell(p, "rapier", "planks", 1.5, 0.5),
+            // The farthest gait on rapier planks: 2.1 m.
+            cell("ppo-rapier-planks-s0", "rapier", "planks", 2.1, 0.9),
+            // Other terrains and engines do not count.
+            cell("trot", "rapier", "flat", 9.0, 1.0),
+            cell("trot", "mujoco", "planks", 5.0, 1.0),
+        ];
+        cells[2].source_backend = Some("rapier".into());
+        cells[2].reference_distance_m = Some(2.1);
+        cells[2].distance_retention = Some(1.0);
+        fill_best_here(&mut cells);
+        // 2.1 m / p's 3 m on mujoco.
+        assert!((cells[1].best_here_retention.unwrap() - 0.7).abs() < 1e-12);
+        assert!((cells[0].best_here_retention.unwrap() - 5.0 / 3.0).abs() < 1e-12);
+        assert!((cells[2].best_here_retention.unwrap() - 1.0).abs() < 1e-12);
+        let text = reading(&cells).join("\n");
+        assert!(
+            text.contains("mujoco -> rapier: transfers partly: trained gaits keep 50 %"),
+            "{text}"
+        );
+        assert!(
+            text.contains(
+                "reaches 70 % of the same mujoco distances on average; under 80 % on planks (70 %): \
+                 there no evaluated gait meets the aim"
+            ),
+            "{text}"
+        );
     }
 }

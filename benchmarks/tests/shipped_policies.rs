@@ -1,6 +1,6 @@
 //! The trained policies shipped in `models/policies/` (one per terrain trained on MuJoCo with the
-//! shipped PPO defaults, reports/paper/README.md; and a planks policy trained on each of Rapier
-//! and PyBullet for the transfer report) load, are the ones `rat-bench transfer` finds,
+//! shipped PPO defaults, reports/paper/README.md; and a flat and a planks policy trained on each of
+//! Rapier and PyBullet for the transfer report) load, are the ones `rat-bench transfer` finds,
 //! and walk their terrain on MuJoCo as the report says: a deterministic evaluation with the
 //! evaluation start noise over seeds 0..EPISODES must reach each policy's floor below.
 #![cfg(feature = "mujoco")]
@@ -41,12 +41,14 @@ fn policies_dir() -> PathBuf {
 
 /// The policies shipped for the transfer report's source-engine axis: directory, engine, terrain.
 const OTHER_ENGINES: &[(&str, &str, &str)] = &[
+    ("pybullet-flat", "pybullet", "flat"),
     ("pybullet-planks", "pybullet", "planks"),
+    ("rapier-flat", "rapier", "flat"),
     ("rapier-planks", "rapier", "planks"),
 ];
 
 #[test]
-fn one_shipped_policy_per_terrain_trained_on_mujoco_and_planks_on_the_others() {
+fn one_shipped_policy_per_terrain_trained_on_mujoco_and_flat_and_planks_on_the_others() {
     let found = discover_policies(&policies_dir()).unwrap();
     let mut terrains: Vec<String> = vec![];
     let mut others: Vec<&str> = vec![];
@@ -73,7 +75,15 @@ fn one_shipped_policy_per_terrain_trained_on_mujoco_and_planks_on_the_others() {
     }
     terrains.sort();
     assert_eq!(terrains, ["flat", "logs", "planks", "stairs", "uphill"]);
-    assert_eq!(others, ["pybullet-planks", "rapier-planks"]);
+    assert_eq!(
+        others,
+        [
+            "pybullet-flat",
+            "pybullet-planks",
+            "rapier-flat",
+            "rapier-planks"
+        ]
+    );
 }
 
 #[test]
@@ -96,6 +106,44 @@ fn shipped_policies_walk_their_terrain_on_mujoco() {
             "{name} on {terrain}: {passed}/{EPISODES} passed (floor {min_passed}), \
              {:.3} m (floor {min_distance_m})",
             s.mean_distance_m
+        );
+    }
+}
+
+/// The flat policies trained on Rapier and PyBullet walk farther on their own engine than the
+/// open-loop trot does there (deterministic, seeds 0..5, evaluation start noise): each engine lets
+/// a trained gait walk farther than the trot, so the transfer report's "best here" bound is not
+/// just the trot's speed. Floors in metres, below the shipped files' figures.
+#[test]
+#[cfg(all(feature = "rapier", feature = "pybullet"))]
+fn flat_policies_of_the_other_engines_outwalk_the_trot_there() {
+    // (directory, engine, the trot's distance there at most, the policy's at least): Rapier
+    // trot 2.12 m against the policy's 2.59 m, PyBullet 2.64 m against 3.08 m.
+    for (name, engine, trot_max_m, policy_min_m) in [
+        ("rapier-flat", "rapier", 2.2, 2.45),
+        ("pybullet-flat", "pybullet", 2.75, 2.9),
+    ] {
+        let cfg = EvalConfig {
+            backend: BackendKind::parse_compiled(engine).unwrap(),
+            terrain: "flat".to_string(),
+            episodes: 5,
+            first_seed: 0,
+            rl_steps: None,
+            threads: 2,
+        };
+        let path = policies_dir().join(name).join("policy.json");
+        let runs = evaluate(
+            &[EvalPolicy::trot(), EvalPolicy::load(&path).unwrap()],
+            &cfg,
+        )
+        .unwrap();
+        let (trot, learned) = (&runs[0], &runs[1]);
+        assert!(
+            trot.mean_distance_m <= trot_max_m && learned.mean_distance_m >= policy_min_m,
+            "{name} on {engine}: trot {:.3} m (at most {trot_max_m}), policy {:.3} m (at least \
+             {policy_min_m})",
+            trot.mean_distance_m,
+            learned.mean_distance_m
         );
     }
 }
