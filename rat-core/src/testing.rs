@@ -7,6 +7,15 @@
 //! ```ignore
 //! rat_core::conformance_tests!(|scene| my_engine::MyBackend::new(scene));
 //! ```
+//!
+//! Engines that also build the canonical scenes ([`CanonicalBackend`]) run the canonical-scene
+//! checks (free fall, pendulum period and energy, sliding box, rejected arguments) against their
+//! analytic answers with [`canonical_tests!`](crate::canonical_tests) and the tolerances of
+//! [`CanonicalTolerances`]:
+//!
+//! ```ignore
+//! rat_core::canonical_tests!(my_engine::MyBackend, rat_core::testing::CanonicalTolerances::default());
+//! ```
 
 use crate::backend::{InitialState, PhysicsBackend, SensorFrame};
 use crate::canonical::{
@@ -349,7 +358,7 @@ pub fn servo_step<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, Backend
 }
 
 /// How far a backend may depart from the analytic answers of the canonical scenes (see
-/// [`canonical`](crate::canonical)); each figure is a relative error (dimensionless) unless named.
+/// [`canonical`]); each figure is a relative error (dimensionless) unless named.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CanonicalTolerances {
     /// Free fall for 1 s at dt = 2 ms: `|drop / (g t^2 / 2) - 1|`.
