@@ -505,6 +505,92 @@ pub fn standing_settle<B: PhysicsBackend>(
     })
 }
 
+/// Exact or finely integrated motions of the canonical scenes, standing in for an engine in tests
+/// of the comparisons and of the kit.
+#[cfg(test)]
+pub(crate) mod reference {
+    use super::*;
+
+    fn sample(t: f64, position: Vector3<f64>, velocity: Vector3<f64>, w: f64) -> BodySample {
+        BodySample {
+            t,
+            position,
+            velocity,
+            orientation: UnitQuaternion::identity(),
+            angular_velocity: Vector3::new(0.0, w, 0.0),
+        }
+    }
+
+    /// The exact free fall under `g` (m/s^2), sampled every `dt` (s) for `n` steps.
+    pub(crate) fn free_fall(spec: &FreeFallSpec, g: f64, dt: f64, n: usize) -> Vec<BodySample> {
+        (0..=n)
+            .map(|k| {
+                let t = k as f64 * dt;
+                sample(
+                    t,
+                    Vector3::new(0.0, 0.0, spec.height_m - 0.5 * g * t * t),
+                    Vector3::new(0.0, 0.0, -g * t),
+                    0.0,
+                )
+            })
+            .collect()
+    }
+
+    /// The pendulum by RK4 with `substeps` steps per sample, sampled every `dt` (s) for `n` steps.
+    pub(crate) fn pendulum(
+        p: &PendulumSpec,
+        g: f64,
+        dt: f64,
+        n: usize,
+        substeps: usize,
+    ) -> Vec<BodySample> {
+        let w2 = p.mass_kg * g * p.length_m / p.inertia();
+        let f = |th: f64| -w2 * th.sin();
+        let h = dt / substeps as f64;
+        let (mut th, mut om) = (p.initial_angle_rad, 0.0f64);
+        let mut out = Vec::with_capacity(n + 1);
+        for k in 0..=n {
+            let pos = Vector3::new(
+                -p.length_m * th.sin(),
+                0.0,
+                p.pivot_height_m - p.length_m * th.cos(),
+            );
+            out.push(sample(k as f64 * dt, pos, Vector3::zeros(), om));
+            for _ in 0..substeps {
+                let (k1t, k1o) = (om, f(th));
+                let (k2t, k2o) = (om + 0.5 * h * k1o, f(th + 0.5 * h * k1t));
+                let (k3t, k3o) = (om + 0.5 * h * k2o, f(th + 0.5 * h * k2t));
+                let (k4t, k4o) = (om + h * k3o, f(th + h * k3t));
+                th += h / 6.0 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t);
+                om += h / 6.0 * (k1o + 2.0 * k2o + 2.0 * k3o + k4o);
+            }
+        }
+        out
+    }
+
+    /// The box sliding to rest at the analytic deceleration, sampled every `dt` (s) for `n` steps.
+    pub(crate) fn sliding_box(b: &SlidingBoxSpec, g: f64, dt: f64, n: usize) -> Vec<BodySample> {
+        let a = b.deceleration(g).unwrap_or(0.0);
+        let stop = if a > 0.0 {
+            b.initial_speed_mps / a
+        } else {
+            f64::INFINITY
+        };
+        (0..=n)
+            .map(|k| {
+                let t = (k as f64 * dt).min(stop);
+                sample(
+                    k as f64 * dt,
+                    b.initial_position()
+                        + b.downhill() * (b.initial_speed_mps * t - 0.5 * a * t * t),
+                    b.downhill() * (b.initial_speed_mps - a * t),
+                    0.0,
+                )
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -518,27 +604,10 @@ mod tests {
         );
     }
 
-    /// An exact integrator of the analytic motions stands in for an engine, so the comparison
-    /// functions are checked against known answers.
-    fn analytic_free_fall(spec: &FreeFallSpec, g: f64, dt: f64, n: usize) -> Vec<BodySample> {
-        (0..=n)
-            .map(|k| {
-                let t = k as f64 * dt;
-                BodySample {
-                    t,
-                    position: Vector3::new(0.0, 0.0, spec.height_m - 0.5 * g * t * t),
-                    velocity: Vector3::new(0.0, 0.0, -g * t),
-                    orientation: UnitQuaternion::identity(),
-                    angular_velocity: Vector3::zeros(),
-                }
-            })
-            .collect()
-    }
-
     #[test]
     fn free_fall_comparison_is_exact_on_the_analytic_motion() {
         let s = FreeFallSpec::default();
-        let c = compare_free_fall(&s, 9.81, &analytic_free_fall(&s, 9.81, 0.002, 500)).unwrap();
+        let c = compare_free_fall(&s, 9.81, &reference::free_fall(&s, 9.81, 0.002, 500)).unwrap();
         assert!(c.relative_error.abs() < 1e-12);
         assert!((c.analytic - 0.5 * 9.81).abs() < 1e-12);
     }
@@ -548,30 +617,7 @@ mod tests {
         let p = PendulumSpec::default();
         let g = 9.81;
         let w2 = p.mass_kg * g * p.length_m / p.inertia();
-        let dt = 1e-4;
-        let (mut th, mut om) = (p.initial_angle_rad, 0.0f64);
-        let f = |th: f64| -w2 * th.sin();
-        let mut traj = vec![];
-        for k in 0..=100_000 {
-            let pos = Vector3::new(
-                -p.length_m * th.sin(),
-                0.0,
-                p.pivot_height_m - p.length_m * th.cos(),
-            );
-            traj.push(BodySample {
-                t: k as f64 * dt,
-                position: pos,
-                velocity: Vector3::zeros(),
-                orientation: UnitQuaternion::identity(),
-                angular_velocity: Vector3::new(0.0, om, 0.0),
-            });
-            let (k1t, k1o) = (om, f(th));
-            let (k2t, k2o) = (om + 0.5 * dt * k1o, f(th + 0.5 * dt * k1t));
-            let (k3t, k3o) = (om + 0.5 * dt * k2o, f(th + 0.5 * dt * k2t));
-            let (k4t, k4o) = (om + dt * k3o, f(th + dt * k3t));
-            th += dt / 6.0 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t);
-            om += dt / 6.0 * (k1o + 2.0 * k2o + 2.0 * k3o + k4o);
-        }
+        let traj = reference::pendulum(&p, g, 1e-4, 100_000, 1);
         let c = compare_pendulum_period(&p, g, &traj).unwrap();
         assert!(c.relative_error.abs() < 1e-5, "{c:?}");
         // The amplitude matters: 1 rad lengthens the period by ~6.6 % over the small-angle one.

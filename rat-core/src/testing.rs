@@ -585,10 +585,12 @@ macro_rules! conformance_tests {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::UnitQuaternion;
+    use crate::canonical::reference;
 
-    /// An "engine" that integrates the canonical scenes' own equations (RK4, 10 substeps per
-    /// step); `GRAVITY_PERCENT` adds that many percent to its gravity and `CHECKS` says whether it validates arguments.
+    /// An "engine" that integrates the canonical scenes' own equations
+    /// ([`reference`]: exact free fall and sliding box, RK4 pendulum with 10 substeps per step);
+    /// `GRAVITY_PERCENT` adds that many percent to its gravity and `CHECKS` says whether it
+    /// validates its arguments.
     struct Reference<const CHECKS: bool, const GRAVITY_PERCENT: i32>;
 
     impl<const CHECKS: bool, const GRAVITY_PERCENT: i32> CanonicalBackend
@@ -617,66 +619,11 @@ mod tests {
             }
             let g = gravity_mps2 * (1.0 + f64::from(GRAVITY_PERCENT) / 100.0);
             let n = (duration_s / timestep_s).round() as usize;
-            let sample =
-                |t: f64, position: Vector3<f64>, velocity: Vector3<f64>, w: f64| BodySample {
-                    t,
-                    position,
-                    velocity,
-                    orientation: UnitQuaternion::identity(),
-                    angular_velocity: Vector3::new(0.0, w, 0.0),
-                };
-            let mut out = Vec::with_capacity(n + 1);
-            match *scene {
-                CanonicalScene::FreeFall(s) => {
-                    for k in 0..=n {
-                        let t = k as f64 * timestep_s;
-                        out.push(sample(
-                            t,
-                            Vector3::new(0.0, 0.0, s.height_m - 0.5 * g * t * t),
-                            Vector3::new(0.0, 0.0, -g * t),
-                            0.0,
-                        ));
-                    }
-                }
-                CanonicalScene::Pendulum(p) => {
-                    let w2 = p.mass_kg * g * p.length_m / p.inertia();
-                    let f = |th: f64| -w2 * th.sin();
-                    let (mut th, mut om) = (p.initial_angle_rad, 0.0f64);
-                    let h = timestep_s / 10.0;
-                    for k in 0..=n {
-                        let pos = Vector3::new(
-                            -p.length_m * th.sin(),
-                            0.0,
-                            p.pivot_height_m - p.length_m * th.cos(),
-                        );
-                        out.push(sample(k as f64 * timestep_s, pos, Vector3::zeros(), om));
-                        for _ in 0..10 {
-                            let (k1t, k1o) = (om, f(th));
-                            let (k2t, k2o) = (om + 0.5 * h * k1o, f(th + 0.5 * h * k1t));
-                            let (k3t, k3o) = (om + 0.5 * h * k2o, f(th + 0.5 * h * k2t));
-                            let (k4t, k4o) = (om + h * k3o, f(th + h * k3t));
-                            th += h / 6.0 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t);
-                            om += h / 6.0 * (k1o + 2.0 * k2o + 2.0 * k3o + k4o);
-                        }
-                    }
-                }
-                CanonicalScene::SlidingBox(b) => {
-                    let a = b.deceleration(g).expect("the default box stops");
-                    let stop = b.initial_speed_mps / a;
-                    for k in 0..=n {
-                        let t = (k as f64 * timestep_s).min(stop);
-                        let v = b.initial_speed_mps - a * t;
-                        let s = b.initial_speed_mps * t - 0.5 * a * t * t;
-                        out.push(sample(
-                            k as f64 * timestep_s,
-                            b.initial_position() + b.downhill() * s,
-                            b.downhill() * v,
-                            0.0,
-                        ));
-                    }
-                }
-            }
-            Ok(out)
+            Ok(match *scene {
+                CanonicalScene::FreeFall(s) => reference::free_fall(&s, g, timestep_s, n),
+                CanonicalScene::Pendulum(p) => reference::pendulum(&p, g, timestep_s, n, 10),
+                CanonicalScene::SlidingBox(b) => reference::sliding_box(&b, g, timestep_s, n),
+            })
         }
     }
 
