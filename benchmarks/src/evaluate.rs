@@ -261,6 +261,8 @@ pub struct EvalEpisode {
     pub distance_m: f64,
     /// Sum of rewards.
     pub episode_return: f64,
+    /// Mean forward speed, distance over simulated time (m/s).
+    pub mean_speed_mps: f64,
     /// Simulated seconds of walking.
     pub sim_seconds: f64,
     /// RL steps.
@@ -348,6 +350,17 @@ pub fn stats(
     }
 }
 
+/// Simulated time at the end of settling, where the gait starts (s): the last sample of RL step 0
+/// in `trace` (0 for an empty trace).
+pub fn gait_start_s(trace: &[TraceSample]) -> f64 {
+    trace
+        .iter()
+        .take_while(|s| s.rl_step == 0)
+        .last()
+        .map(|s| s.sim_time_s)
+        .unwrap_or(0.0)
+}
+
 /// Runs one episode of `policy` from seed `seed` with the evaluation start noise on `backend`.
 ///
 /// # Errors
@@ -369,12 +382,7 @@ pub fn run_episode<B: PhysicsBackend>(
     let mut p = policy.instantiate();
     let summary = rollout(&mut env, p.as_mut(), seed, None)?;
     let trace = env.trace().unwrap_or(&[]);
-    let gait_start = trace
-        .iter()
-        .take_while(|s| s.rl_step == 0)
-        .last()
-        .map(|s| s.sim_time_s)
-        .unwrap_or(0.0);
+    let gait_start = gait_start_s(trace);
     let crossing = if scene.terrain.obstacles.is_empty() {
         None
     } else {
@@ -387,6 +395,7 @@ pub fn run_episode<B: PhysicsBackend>(
             fell: summary.termination.as_deref() == Some("fell"),
             distance_m: summary.distance_m,
             episode_return: summary.episode_return,
+            mean_speed_mps: summary.mean_speed_mps,
             sim_seconds: summary.sim_seconds,
             rl_steps: summary.rl_steps,
             crossing,
@@ -570,6 +579,7 @@ mod tests {
             fell: !passed,
             distance_m: d,
             episode_return: 10.0 * d,
+            mean_speed_mps: d / 18.8,
             sim_seconds: 18.8,
             rl_steps: 200,
             crossing: c.map(|c| Crossing {

@@ -21,7 +21,7 @@
 
 use crate::backends::BackendKind;
 use crate::error::BenchError;
-use crate::evaluate::{EvalEpisode, EvalPolicy, feet_in_world, run_episode};
+use crate::evaluate::{EvalEpisode, EvalPolicy, feet_in_world, gait_start_s, run_episode};
 use crate::plot::{Series, lines_svg, write_svg};
 use crate::with_backend;
 use rat_core::env::foot_in_hip_plane;
@@ -83,12 +83,7 @@ pub fn trace_policy(
     with_backend!(backend, &scene, |b| {
         let (episode, env) = run_episode(b, &scene, policy, seed, None)?;
         let trace = env.trace().unwrap_or(&[]);
-        let gait_start = trace
-            .iter()
-            .take_while(|s| s.rl_step == 0)
-            .last()
-            .map(|s| s.sim_time_s)
-            .unwrap_or(0.0);
+        let gait_start = gait_start_s(trace);
         let (t0, t1) = match episode.crossing {
             Some(c) => (
                 c.first_touch_s - WINDOW_MARGIN_S,

@@ -3,6 +3,7 @@
 
 use crate::backends::BackendKind;
 use crate::error::BenchError;
+use crate::evaluate::{EvalConfig, EvalPolicy, evaluate};
 use crate::run::{RolloutReport, rollout_report};
 use crate::with_backend;
 use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
@@ -91,53 +92,44 @@ pub struct TrotStats {
 
 /// Runs the open-loop trot for `episodes` seeds with the evaluation noise
 /// ([`InitNoiseSpec::evaluation`](rat_core::spec::InitNoiseSpec::evaluation)) on every terrain of
-/// every backend.
+/// every backend: [`evaluate`] of [`EvalPolicy::trot`], one row per
+/// backend and terrain.
 ///
 /// # Errors
-/// [`BenchError`] when a backend cannot be built or a rollout fails.
+/// [`BenchError`] when a backend cannot be built or a rollout fails, or `rl_steps` does not fit
+/// in 32 bits.
 pub fn trot_stats(
     backends: &[BackendKind],
     episodes: usize,
     rl_steps: u64,
 ) -> Result<Vec<TrotStats>, BenchError> {
-    let mut env_spec = EnvSpec::shipped();
-    env_spec.episode.init_noise = rat_core::spec::InitNoiseSpec::evaluation();
+    let rl_steps = u32::try_from(rl_steps).map_err(|_| BenchError::Argument {
+        arg: "--rl-steps",
+        message: format!("{rl_steps} does not fit in 32 bits"),
+    })?;
     let mut out = vec![];
     for &kind in backends {
         for name in TerrainSpec::NAMES {
-            let scene = Scene::shipped(name)?;
-            let mut runs = vec![];
-            for seed in 0..episodes as u64 {
-                let mut policy = OpenLoopTrot::default();
-                let r: RolloutReport = with_backend!(kind, &scene, |b| rollout_report(
-                    b,
-                    &scene,
-                    &env_spec,
-                    &mut policy,
-                    "trot",
-                    seed,
-                    rl_steps
-                ))?;
-                runs.push(r);
-            }
-            let n = runs.len().max(1) as f64;
-            let d: Vec<f64> = runs.iter().map(|r| r.summary.distance_m).collect();
-            let mean = d.iter().sum::<f64>() / n;
-            let var = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
-            out.push(TrotStats {
-                backend: kind.name().to_string(),
+            let cfg = EvalConfig {
+                backend: kind,
                 terrain: name.to_string(),
-                episodes: runs.len(),
-                pass_rate: runs.iter().filter(|r| r.summary.passed).count() as f64 / n,
-                fall_rate: runs
-                    .iter()
-                    .filter(|r| r.summary.termination.as_deref() == Some("fell"))
-                    .count() as f64
-                    / n,
-                mean_distance_m: mean,
-                std_distance_m: var.sqrt(),
-                mean_speed_mps: runs.iter().map(|r| r.summary.mean_speed_mps).sum::<f64>() / n,
-                distances_m: d,
+                episodes,
+                first_seed: 0,
+                rl_steps: Some(rl_steps),
+                threads: 1,
+            };
+            let s = evaluate(&[EvalPolicy::trot()], &cfg)?.remove(0);
+            let n = s.per_episode.len().max(1) as f64;
+            out.push(TrotStats {
+                backend: s.backend,
+                terrain: s.terrain,
+                episodes: s.episodes,
+                pass_rate: s.pass_rate,
+                fall_rate: s.fall_rate,
+                mean_distance_m: s.mean_distance_m,
+                std_distance_m: s.std_distance_m,
+                mean_speed_mps: s.per_episode.iter().map(|e| e.mean_speed_mps).sum::<f64>() / n,
+                distances_m: s.per_episode.iter().map(|e| e.distance_m).collect(),
             });
         }
     }

@@ -136,3 +136,35 @@ fn the_main_job_refuses_a_corrupt_policy_file() {
     .unwrap_err();
     assert!(matches!(err, BenchError::Checkpoint(_)), "{err:?}");
 }
+
+/// `rat-bench report --trot-only --episodes N`: one row per terrain, each over the reset seeds
+/// `0..N` with the evaluation start noise; the row's distances (m) are those of single rollouts
+/// from the same seeds, bit for bit, and its figures are their statistics.
+#[test]
+fn trot_stats_are_the_statistics_of_seeded_noisy_rollouts() -> Result<(), BenchError> {
+    let rows = rat_bench::report::trot_stats(&[BackendKind::Rapier], 3, 16)?;
+    assert_eq!(rows.len(), TerrainSpec::NAMES.len());
+    let mut spec = EnvSpec::shipped();
+    spec.episode.init_noise = rat_core::spec::InitNoiseSpec::evaluation();
+    let flat = &rows[0];
+    assert_eq!((flat.terrain.as_str(), flat.episodes), ("flat", 3));
+    let scene = Scene::shipped("flat")?;
+    let mut distances = vec![];
+    for seed in 0..3 {
+        let mut p = OpenLoopTrot::default();
+        let r = with_backend!(BackendKind::Rapier, &scene, |b| rollout_report(
+            b, &scene, &spec, &mut p, "trot", seed, 16
+        ))?;
+        distances.push(r.summary.distance_m);
+    }
+    assert_eq!(flat.distances_m, distances);
+    let mean = distances.iter().sum::<f64>() / 3.0;
+    assert!((flat.mean_distance_m - mean).abs() < 1e-12, "{flat:?}");
+    // The start noise makes the seeds differ (by well under a millimetre to centimetres).
+    assert!(distances[0] != distances[1], "{distances:?}");
+    assert!(
+        flat.std_distance_m > 0.0 && flat.std_distance_m < 0.05,
+        "{flat:?}"
+    );
+    Ok(())
+}
