@@ -4,6 +4,7 @@
 #![cfg(feature = "rapier")]
 
 use rat_locomotion::core::randomization::{DomainRandomization, Range};
+use rat_locomotion::core::scene::CompiledScene;
 use rat_locomotion::core::spec::{EnvSpec, Scene};
 use rat_locomotion::rapier::RapierBackend;
 use rat_policies::checkpoint::Checkpoint;
@@ -45,14 +46,14 @@ type Built = Arc<Mutex<Vec<(f64, f64)>>>;
 
 fn factory(
     built: Built,
-) -> impl Fn(&Scene) -> Result<RapierBackend, rat_locomotion::core::error::BackendError>
+) -> impl Fn(&CompiledScene) -> Result<RapierBackend, rat_locomotion::core::error::BackendError>
 + Send
 + Sync
 + 'static {
-    move |scene: &Scene| {
+    move |scene: &CompiledScene| {
         built.lock().unwrap().push((
-            scene.robot.total_mass_kg(),
-            scene.robot.legs.front.kp_nm_per_rad,
+            scene.robot().total_mass_kg(),
+            scene.robot().legs.front.kp_nm_per_rad,
         ));
         RapierBackend::new(scene)
     }

@@ -154,7 +154,7 @@ macro_rules! with_backend_factory {
         let out: Result<_, $crate::BenchError> = match $kind {
             #[cfg(feature = "rapier")]
             $crate::BackendKind::Rapier => {
-                let $factory = |scene: &rat_core::spec::Scene| {
+                let $factory = |scene: &rat_core::scene::CompiledScene| {
                     rat_rapier::RapierBackend::new(scene)
                         .map_err(rat_core::error::BackendError::from)
                 };
@@ -162,7 +162,7 @@ macro_rules! with_backend_factory {
             }
             #[cfg(feature = "mujoco")]
             $crate::BackendKind::Mujoco => {
-                let $factory = |scene: &rat_core::spec::Scene| {
+                let $factory = |scene: &rat_core::scene::CompiledScene| {
                     rat_mujoco::MujocoBackend::new(scene)
                         .map_err(rat_core::error::BackendError::from)
                 };
@@ -170,7 +170,7 @@ macro_rules! with_backend_factory {
             }
             #[cfg(feature = "pybullet")]
             $crate::BackendKind::Pybullet => {
-                let $factory = |scene: &rat_core::spec::Scene| {
+                let $factory = |scene: &rat_core::scene::CompiledScene| {
                     rat_pybullet::PyBulletBackend::new(scene)
                         .map_err(rat_core::error::BackendError::from)
                 };

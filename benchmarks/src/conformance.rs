@@ -10,7 +10,7 @@ use rat_core::canonical::{
     self, BodySample, CanonicalScene, FreeFallSpec, PendulumSpec, SceneComparison, SlidingBoxSpec,
     StandingSettle, StepResponse,
 };
-use rat_core::spec::Scene;
+use rat_core::scene::CompiledScene;
 use rat_core::timing::Stopwatch;
 use rat_policies::checkpoint::atomic_write;
 use serde::Serialize;
@@ -135,7 +135,7 @@ fn run_engine(kind: BackendKind) -> Result<EngineConformance, BenchError> {
             steps_per_second: (traj.len().saturating_sub(1)) as f64 / cpu.max(1e-9),
         });
     }
-    let flat = Scene::shipped("flat")?;
+    let flat = CompiledScene::shipped("flat")?;
     let servo_step = with_backend!(kind, &flat, |b| Ok(canonical::servo_step_response(
         b, &flat, 0.3, 0.3
     )?))?;

@@ -35,6 +35,7 @@ use rat_core::env::{Env, TraceSample};
 use rat_core::model::RobotModel;
 use rat_core::policy::Policy;
 use rat_core::rollout::rollout;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, InitNoiseSpec, Scene, TerrainSpec};
 use rat_policies::OpenLoopTrot;
 use rat_policies::checkpoint::PolicyFile;
@@ -361,32 +362,45 @@ pub fn gait_start_s(trace: &[TraceSample]) -> f64 {
         .unwrap_or(0.0)
 }
 
-/// Runs one episode of `policy` from seed `seed` with the evaluation start noise on `backend`.
+/// The scene an evaluation of `policy` runs in: `scene` with the policy's env spec, the
+/// evaluation start noise and, if given, `rl_steps` per episode.
 ///
 /// # Errors
-/// [`BenchError`] from the env or the policy.
-pub fn run_episode<B: PhysicsBackend>(
-    backend: B,
+/// [`BenchError::Spec`] when the env spec is invalid.
+pub fn episode_scene(
     scene: &Scene,
     policy: &EvalPolicy,
-    seed: u64,
     rl_steps: Option<u32>,
-) -> Result<(EvalEpisode, Env<B>), BenchError> {
+) -> Result<CompiledScene, BenchError> {
     let mut spec = policy.env_spec();
     spec.episode.init_noise = InitNoiseSpec::evaluation();
     if let Some(n) = rl_steps {
         spec.episode.max_rl_steps = n;
     }
-    let mut env = Env::new(backend, scene, &spec)?;
+    Ok(CompiledScene::new(scene.clone(), spec)?)
+}
+
+/// Runs one episode of `policy` from seed `seed` on `backend`, built from `scene` (see
+/// [`episode_scene`]).
+///
+/// # Errors
+/// [`BenchError`] from the env or the policy.
+pub fn run_episode<B: PhysicsBackend>(
+    backend: B,
+    scene: &CompiledScene,
+    policy: &EvalPolicy,
+    seed: u64,
+) -> Result<(EvalEpisode, Env<B>), BenchError> {
+    let mut env = Env::new(backend, scene);
     env.set_tracing(true);
     let mut p = policy.instantiate();
     let summary = rollout(&mut env, p.as_mut(), seed, None)?;
     let trace = env.trace().unwrap_or(&[]);
     let gait_start = gait_start_s(trace);
-    let crossing = if scene.terrain.obstacles.is_empty() {
+    let crossing = if scene.terrain().obstacles.is_empty() {
         None
     } else {
-        crossing(env.model(), &scene.terrain, trace, gait_start)
+        crossing(env.model(), scene.terrain(), trace, gait_start)
     };
     Ok((
         EvalEpisode {
@@ -445,12 +459,12 @@ pub fn evaluate(policies: &[EvalPolicy], cfg: &EvalConfig) -> Result<Vec<EvalSta
                     };
                     let Some(&(p, seed)) = jobs.get(i) else { break };
                     let run = || -> Result<EvalEpisode, BenchError> {
+                        let scene = episode_scene(&scene, &policies[p], cfg.rl_steps)?;
                         with_backend!(cfg.backend, &scene, |b| run_episode(
                             b,
                             &scene,
                             &policies[p],
-                            seed,
-                            cfg.rl_steps
+                            seed
                         )
                         .map(|(e, _)| e))
                     };

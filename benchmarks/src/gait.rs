@@ -21,7 +21,9 @@
 
 use crate::backends::BackendKind;
 use crate::error::BenchError;
-use crate::evaluate::{EvalEpisode, EvalPolicy, feet_in_world, gait_start_s, run_episode};
+use crate::evaluate::{
+    EvalEpisode, EvalPolicy, episode_scene, feet_in_world, gait_start_s, run_episode,
+};
 use crate::plot::{Series, lines_svg, write_svg};
 use crate::with_backend;
 use rat_core::env::foot_in_hip_plane;
@@ -79,9 +81,9 @@ pub fn trace_policy(
     label: &str,
     seed: u64,
 ) -> Result<GaitTrace, BenchError> {
-    let scene = Scene::shipped(terrain)?;
+    let scene = episode_scene(&Scene::shipped(terrain)?, policy, None)?;
     with_backend!(backend, &scene, |b| {
-        let (episode, env) = run_episode(b, &scene, policy, seed, None)?;
+        let (episode, env) = run_episode(b, &scene, policy, seed)?;
         let trace = env.trace().unwrap_or(&[]);
         let gait_start = gait_start_s(trace);
         let (t0, t1) = match episode.crossing {
@@ -109,7 +111,7 @@ pub fn trace_policy(
                     t_s: t,
                     body_x_m: s.body_position_m.x,
                     terrain_under_body_m: scene
-                        .terrain
+                        .terrain()
                         .height_at(s.body_position_m.x, s.body_position_m.y),
                     feet_world_m: w.map(|f| [f.x, f.z]),
                     feet_hip_m: hip,
@@ -136,7 +138,7 @@ pub fn trace_policy(
                 (a.min(x), b.max(x))
             });
         let profile_m = if x0.is_finite() {
-            scene.terrain.profile(x0 - 0.02, x1 + 0.02, 0.0, 800)
+            scene.terrain().profile(x0 - 0.02, x1 + 0.02, 0.0, 800)
         } else {
             vec![]
         };

@@ -6,6 +6,7 @@ use rat_bench::run::{RolloutReport, StepBenchReport, bench_step, rollout_report}
 use rat_bench::train::{TrainOptions, TrainSummary};
 use rat_bench::{BackendKind, BenchError, with_backend, with_backend_factory};
 use rat_core::policy::Policy;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{ActionSpace, EnvSpec, Scene};
 use rat_policies::checkpoint::PolicyFile;
 use rat_policies::{OpenLoopTrot, PpoConfig, TrainSetup};
@@ -305,12 +306,17 @@ fn run(cli: Cli) -> Result<(), BenchError> {
             seed,
             json,
         } => {
-            let scene = Scene::shipped(&terrain)?;
             let (mut p, trained_in) = policy_from_arg(&policy)?;
-            let env_spec = trained_in.unwrap_or_else(EnvSpec::shipped);
+            let mut env_spec = trained_in.unwrap_or_else(EnvSpec::shipped);
+            env_spec.episode.max_rl_steps =
+                u32::try_from(rl_steps).map_err(|_| BenchError::Argument {
+                    arg: "--rl-steps",
+                    message: format!("{rl_steps} does not fit in 32 bits"),
+                })?;
+            let scene = CompiledScene::new(Scene::shipped(&terrain)?, env_spec)?;
             let kind = BackendKind::parse_compiled(&backend)?;
             let report: RolloutReport = with_backend!(kind, &scene, |b| rollout_report(
-                b, &scene, &env_spec, &mut p, &policy, seed, rl_steps
+                b, &scene, &mut p, &policy, seed
             ))?;
             if json {
                 print_json(&report);
@@ -655,10 +661,11 @@ fn run(cli: Cli) -> Result<(), BenchError> {
             json,
         } => {
             let kind = BackendKind::parse_compiled(&backend)?;
-            let scene = Scene::shipped(&terrain)?;
-            let env_spec = EnvSpec::shipped();
+            let mut env_spec = EnvSpec::shipped();
+            env_spec.episode.max_rl_steps = u32::MAX;
+            let scene = CompiledScene::new(Scene::shipped(&terrain)?, env_spec)?;
             let report: StepBenchReport =
-                with_backend!(kind, &scene, |b| bench_step(b, &scene, &env_spec, steps))?;
+                with_backend!(kind, &scene, |b| bench_step(b, &scene, steps))?;
             if json {
                 print_json(&report);
             } else {

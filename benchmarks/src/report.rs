@@ -6,6 +6,7 @@ use crate::error::BenchError;
 use crate::evaluate::{EvalConfig, EvalPolicy, evaluate};
 use crate::run::{RolloutReport, rollout_report};
 use crate::with_backend;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
 use rat_policies::OpenLoopTrot;
 
@@ -17,20 +18,22 @@ pub fn trot_table(
     backends: &[BackendKind],
     rl_steps: u64,
 ) -> Result<Vec<RolloutReport>, BenchError> {
-    let env_spec = EnvSpec::shipped();
+    let mut env_spec = EnvSpec::shipped();
+    env_spec.episode.max_rl_steps = u32::try_from(rl_steps).map_err(|_| BenchError::Argument {
+        arg: "--rl-steps",
+        message: format!("{rl_steps} does not fit in 32 bits"),
+    })?;
     let mut out = vec![];
     for &kind in backends {
         for name in TerrainSpec::NAMES {
-            let scene = Scene::shipped(name)?;
+            let scene = CompiledScene::new(Scene::shipped(name)?, env_spec.clone())?;
             let mut policy = OpenLoopTrot::default();
             let r: RolloutReport = with_backend!(kind, &scene, |b| rollout_report(
                 b,
                 &scene,
-                &env_spec,
                 &mut policy,
                 "trot",
-                0,
-                rl_steps
+                0
             ))?;
             out.push(r);
         }

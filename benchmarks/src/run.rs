@@ -5,7 +5,8 @@ use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
 use rat_core::policy::Policy;
 use rat_core::rollout::{RolloutSummary, rollout};
-use rat_core::spec::{EnvSpec, Scene};
+use rat_core::scene::CompiledScene;
+
 use rat_core::timing::Stopwatch;
 use serde::Serialize;
 use std::time::Instant;
@@ -34,26 +35,19 @@ pub struct RolloutReport {
 /// [`BenchError`] from the env, policy or backend.
 pub fn rollout_report<B: PhysicsBackend, P: Policy + ?Sized>(
     backend: B,
-    scene: &Scene,
-    env_spec: &EnvSpec,
+    scene: &CompiledScene,
     policy: &mut P,
     policy_label: &str,
     seed: u64,
-    rl_steps: u64,
 ) -> Result<RolloutReport, BenchError> {
     let name = backend.name().to_string();
-    let mut spec = env_spec.clone();
-    spec.episode.max_rl_steps = u32::try_from(rl_steps).map_err(|_| BenchError::Argument {
-        arg: "--rl-steps",
-        message: format!("{rl_steps} does not fit in 32 bits"),
-    })?;
-    let mut env = Env::new(backend, scene, &spec)?;
+    let mut env = Env::new(backend, scene);
     let t0 = Instant::now();
     let summary = rollout(&mut env, policy, seed, None)?;
     let wall = t0.elapsed().as_secs_f64();
     Ok(RolloutReport {
         backend: name,
-        terrain: scene.terrain.name.clone(),
+        terrain: scene.terrain().name.clone(),
         policy: policy_label.to_string(),
         wall_seconds: wall,
         physics_steps_per_second: summary.physics_steps as f64 / wall.max(1e-12),
@@ -101,14 +95,11 @@ pub struct StepBenchReport {
 /// [`BenchError`] from the env or backend.
 pub fn bench_step<B: PhysicsBackend>(
     backend: B,
-    scene: &Scene,
-    env_spec: &EnvSpec,
+    scene: &CompiledScene,
     physics_steps: u64,
 ) -> Result<StepBenchReport, BenchError> {
     let name = backend.name().to_string();
-    let mut spec = env_spec.clone();
-    spec.episode.max_rl_steps = u32::MAX;
-    let mut env = Env::new(backend, scene, &spec)?;
+    let mut env = Env::new(backend, scene);
     let n_step = u64::from(env.physics_steps_per_step());
     let clusters = (physics_steps / n_step).max(1);
     let rounds = 16u64;
@@ -135,7 +126,7 @@ pub fn bench_step<B: PhysicsBackend>(
         let mut steps = 0u64;
         for _ in 0..per_round {
             let out = env.step(&[1.0; 4])?;
-            steps = out.info.physics_steps - u64::from(spec.episode.settle_steps);
+            steps = out.info.physics_steps - u64::from(scene.env().episode.settle_steps);
             if out.terminated {
                 break;
             }
@@ -158,7 +149,7 @@ pub fn bench_step<B: PhysicsBackend>(
     let envr = env_n as f64 / env_s.max(1e-12);
     Ok(StepBenchReport {
         backend: name,
-        terrain: scene.terrain.name.clone(),
+        terrain: scene.terrain().name.clone(),
         physics_steps: env_n,
         raw_steps_per_second: raw,
         env_steps_per_second: envr,

@@ -19,7 +19,7 @@ use crate::plot::write_curve_svg;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rat_core::backend::PhysicsBackend;
 use rat_core::error::BackendError;
-use rat_core::spec::Scene;
+use rat_core::scene::CompiledScene;
 use rat_policies::checkpoint::{Checkpoint, atomic_write};
 use rat_policies::error::CheckpointError;
 use rat_policies::trainer::{ProgressRow, TrainSetup, Trainer};
@@ -192,7 +192,7 @@ pub fn train<B, F>(
 ) -> Result<TrainSummary, BenchError>
 where
     B: PhysicsBackend + 'static,
-    F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
+    F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
 {
     if opts.snapshot_every == Some(0) {
         return Err(BenchError::Argument {

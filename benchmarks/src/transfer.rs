@@ -11,6 +11,7 @@ use rat_core::env::{Env, foot_in_hip_plane};
 use rat_core::leg::Leg;
 use rat_core::policy::Policy;
 use rat_core::rollout::{RolloutSummary, rollout_observed};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, InitNoiseSpec, Scene, TerrainSpec};
 use rat_policies::OpenLoopTrot;
 use rat_policies::checkpoint::{PolicyFile, atomic_write};
@@ -216,12 +217,11 @@ pub struct TransferConfig {
 
 fn run_cell<B: PhysicsBackend>(
     backend: B,
-    scene: &Scene,
-    spec: &EnvSpec,
+    scene: &CompiledScene,
     source: &PolicySource,
     episodes: usize,
 ) -> Result<Vec<EpisodeRecord>, BenchError> {
-    let mut env = Env::new(backend, scene, spec)?;
+    let mut env = Env::new(backend, scene);
     let mut out = Vec::with_capacity(episodes);
     for seed in 0..episodes as u64 {
         env.set_tracing(seed == 0);
@@ -342,16 +342,15 @@ pub fn evaluate(cfg: &TransferConfig) -> Result<Evaluation, BenchError> {
                     let Some(job) = jobs.get(i) else { break };
                     let source = &cfg.policies[job.policy];
                     let run = || -> Result<Vec<EpisodeRecord>, BenchError> {
-                        let scene = Scene::shipped(&job.terrain)?;
                         let mut spec = source.env_spec();
                         spec.episode.init_noise = noise;
                         if let Some(n) = cfg.rl_steps {
                             spec.episode.max_rl_steps = n;
                         }
+                        let scene = CompiledScene::new(Scene::shipped(&job.terrain)?, spec)?;
                         with_backend!(job.backend, &scene, |b| run_cell(
                             b,
                             &scene,
-                            &spec,
                             source,
                             cfg.episodes
                         ))

@@ -165,9 +165,6 @@ impl PhysicsBackend for Treadmill {
         "treadmill"
     }
 
-    fn timestep(&self) -> f64 {
-        self.params.timestep_s
-    }
 
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
         let mut t = Treadmill::new(self.params);

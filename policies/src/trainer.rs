@@ -21,8 +21,9 @@
 //! ```no_run
 //! # use rat_policies::trainer::{TrainSetup, Trainer};
 //! # use rat_policies::config::PpoConfig;
+//! # use rat_core::scene::CompiledScene;
 //! # use rat_core::spec::{EnvSpec, Scene};
-//! # fn demo<B: rat_core::PhysicsBackend + 'static>(build: fn(&Scene) -> Result<B, rat_core::BackendError>) -> Result<(), rat_policies::TrainError> {
+//! # fn demo<B: rat_core::PhysicsBackend + 'static>(build: fn(&CompiledScene) -> Result<B, rat_core::BackendError>) -> Result<(), rat_policies::TrainError> {
 //! let setup = TrainSetup { scene: Scene::shipped("flat")?, env_spec: EnvSpec::shipped(), config: PpoConfig::shipped(), seed: 0, num_envs: 2 };
 //! let mut trainer = Trainer::new(setup, build)?;
 //! while trainer.counters().rl_steps < 100_000 {
@@ -46,6 +47,7 @@ use crate::workers::{EnvPool, EnvState, EpisodeRecord, Segment, Start};
 use rand_chacha::ChaCha8Rng;
 use rat_core::backend::PhysicsBackend;
 use rat_core::error::BackendError;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -217,7 +219,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
     /// [`EnvPool::start`].
     pub fn new<F>(setup: TrainSetup, factory: F) -> Result<Trainer<B>, TrainError>
     where
-        F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
+        F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
     {
         check_setup(&setup)?;
         let c = &setup.config;
@@ -274,7 +276,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         factory: F,
     ) -> Result<Trainer<B>, TrainError>
     where
-        F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
+        F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
     {
         check_setup(&setup)?;
         let mismatch = |field: &str, c: String, r: String| {

@@ -37,6 +37,7 @@ use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
 use rat_core::error::BackendError;
 use rat_core::randomization::DomainRandomization;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;
@@ -195,7 +196,7 @@ impl<B: PhysicsBackend + 'static> EnvPool<B> {
         start: Start,
     ) -> Result<(EnvPool<B>, Started), TrainError>
     where
-        F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
+        F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
     {
         Self::start_randomized(
             factory,
@@ -227,7 +228,7 @@ impl<B: PhysicsBackend + 'static> EnvPool<B> {
         start: Start,
     ) -> Result<(EnvPool<B>, Started), TrainError>
     where
-        F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
+        F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
     {
         randomization.validate()?;
         let states: Vec<Option<EnvState>> = match start {
@@ -390,7 +391,7 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// A backend factory behind a trait object, for rebuilding randomised episodes.
-type DynFactory<B> = dyn Fn(&Scene) -> Result<B, BackendError> + Send + Sync;
+type DynFactory<B> = dyn Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync;
 
 /// What a randomising slot rebuilds its env from at every reset.
 struct Randomizer<B> {
@@ -441,11 +442,12 @@ impl<B: PhysicsBackend> Slot<B> {
                 r.spec.episode.imu,
                 episode_seed ^ RANDOMIZATION_SALT,
             )?;
+            let scene = CompiledScene::new(scene, r.spec.clone())?;
             let backend = (r.factory)(&scene).map_err(|source| TrainError::Backend {
                 env: self.k,
                 source,
             })?;
-            let mut env = Env::new(backend, &scene, &r.spec)?;
+            let mut env = Env::new(backend, &scene);
             env.set_imu_noise(imu)?;
             self.env = env;
         }
@@ -604,10 +606,12 @@ fn worker_main<B, F>(
     replies: Sender<Result<Reply, TrainError>>,
 ) where
     B: PhysicsBackend + 'static,
-    F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
+    F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
 {
     let start = || -> Result<(Slot<B>, u64), TrainError> {
-        let backend = factory(&scene).map_err(|source| TrainError::Backend { env: k, source })?;
+        let compiled = CompiledScene::new(scene.clone(), spec.clone())?;
+        let backend =
+            factory(&compiled).map_err(|source| TrainError::Backend { env: k, source })?;
         if let Some(expected) = expected_backend
             .as_ref()
             .filter(|e| backend.name() != e.as_str())
@@ -620,7 +624,7 @@ fn worker_main<B, F>(
                 },
             ));
         }
-        let env = Env::new(backend, &scene, &spec)?;
+        let env = Env::new(backend, &compiled);
         let randomizer = (!randomization.is_identity()).then(|| Randomizer {
             factory: factory.clone() as Arc<DynFactory<B>>,
             base: scene.clone(),

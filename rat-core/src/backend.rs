@@ -113,9 +113,6 @@ pub trait PhysicsBackend: Send {
     /// Engine name (`"mujoco"`, `"rapier"`, `"pybullet"`, ...).
     fn name(&self) -> &'static str;
 
-    /// Physics timestep (s).
-    fn timestep(&self) -> f64;
-
     /// Puts the robot in `initial`, at rest, time zero.
     ///
     /// # Errors
@@ -165,9 +162,6 @@ impl<B: PhysicsBackend + ?Sized> PhysicsBackend for Box<B> {
     fn name(&self) -> &'static str {
         (**self).name()
     }
-    fn timestep(&self) -> f64 {
-        (**self).timestep()
-    }
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
         (**self).reset(initial)
     }
@@ -191,14 +185,36 @@ impl<B: PhysicsBackend + ?Sized> PhysicsBackend for Box<B> {
     }
 }
 
-#[cfg(test)]
+#[cfg(any(test, feature = "mock"))]
 mockall::mock! {
-    /// A mock backend for the env's unit tests.
+    /// A `mockall` mock of [`PhysicsBackend`] (feature `mock`), for unit tests of code that drives
+    /// a backend: set expectations on `reset`, `set_joint_targets`, `step`, `sensors`, ... and hand
+    /// it to an [`Env`](crate::env::Env).
+    ///
+    /// ```
+    /// use rat_core::backend::{MockBackend, PhysicsBackend, SensorFrame};
+    /// use rat_core::env::Env;
+    /// use rat_core::scene::CompiledScene;
+    /// let mut b = MockBackend::new();
+    /// b.expect_name().return_const("mock");
+    /// b.expect_reset().returning(|_| Ok(()));
+    /// b.expect_set_joint_targets().return_const(());
+    /// b.expect_step().times(500 + 47).returning(|| Ok(()));
+    /// b.expect_sensors().returning(|| {
+    ///     let mut f = SensorFrame::default();
+    ///     f.imu_position_world.z = 0.064;
+    ///     f.imu_velocity_body.x = 0.2;
+    ///     Ok(f)
+    /// });
+    /// let mut env = Env::new(b, &CompiledScene::shipped("flat").unwrap());
+    /// env.reset(0).unwrap();
+    /// let out = env.step(&[1.0; 4]).unwrap();
+    /// assert!((out.reward - 4.0 * 0.2).abs() < 1e-12);
+    /// ```
     pub Backend {}
     impl PhysicsBackend for Backend {
         type Snapshot = u64;
         fn name(&self) -> &'static str;
-        fn timestep(&self) -> f64;
         fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError>;
         fn set_joint_targets(&mut self, targets: &[f64; NUM_JOINTS]);
         fn step(&mut self) -> Result<(), BackendError>;
@@ -206,6 +222,82 @@ mockall::mock! {
         fn sensors(&mut self) -> Result<SensorFrame, BackendError>;
         fn snapshot(&mut self) -> Result<u64, BackendError>;
         fn restore(&mut self, snapshot: &u64) -> Result<(), BackendError>;
+    }
+}
+
+/// Tiny deterministic backends for this crate's unit tests.
+#[cfg(test)]
+pub(crate) mod testing_glide {
+    use super::*;
+
+    /// The trunk glides forward at a constant speed at the standing height.
+    pub(crate) struct Glide {
+        dt: f64,
+        speed: f64,
+        t: f64,
+    }
+
+    impl Glide {
+        pub(crate) fn new(dt: f64, speed: f64) -> Glide {
+            Glide { dt, speed, t: 0.0 }
+        }
+    }
+
+    impl PhysicsBackend for Glide {
+        type Snapshot = f64;
+        fn name(&self) -> &'static str {
+            "glide"
+        }
+        fn reset(&mut self, _: &InitialState) -> Result<(), BackendError> {
+            self.t = 0.0;
+            Ok(())
+        }
+        fn set_joint_targets(&mut self, _: &[f64; NUM_JOINTS]) {}
+        fn step(&mut self) -> Result<(), BackendError> {
+            self.t += self.dt;
+            Ok(())
+        }
+        fn sensors(&mut self) -> Result<SensorFrame, BackendError> {
+            Ok(SensorFrame {
+                sim_time_s: self.t,
+                imu_velocity_body: Vector3::new(self.speed, 0.0, 0.0),
+                imu_position_world: Vector3::new(self.speed * self.t, 0.0, 0.064),
+                ..SensorFrame::default()
+            })
+        }
+        fn snapshot(&mut self) -> Result<f64, BackendError> {
+            Ok(self.t)
+        }
+        fn restore(&mut self, s: &f64) -> Result<(), BackendError> {
+            self.t = *s;
+            Ok(())
+        }
+    }
+
+    /// A backend with another snapshot type.
+    pub(crate) struct Other;
+
+    impl PhysicsBackend for Other {
+        type Snapshot = String;
+        fn name(&self) -> &'static str {
+            "other"
+        }
+        fn reset(&mut self, _: &InitialState) -> Result<(), BackendError> {
+            Ok(())
+        }
+        fn set_joint_targets(&mut self, _: &[f64; NUM_JOINTS]) {}
+        fn step(&mut self) -> Result<(), BackendError> {
+            Ok(())
+        }
+        fn sensors(&mut self) -> Result<SensorFrame, BackendError> {
+            Ok(SensorFrame::default())
+        }
+        fn snapshot(&mut self) -> Result<String, BackendError> {
+            Ok(String::new())
+        }
+        fn restore(&mut self, _: &String) -> Result<(), BackendError> {
+            Ok(())
+        }
     }
 }
 

@@ -20,7 +20,7 @@ use crate::backend::{PhysicsBackend, SensorFrame};
 use crate::env::Env;
 use crate::error::BackendError;
 use crate::leg::{JointKind, Leg, joint_index};
-use crate::spec::{EnvSpec, Scene};
+use crate::scene::CompiledScene;
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -409,23 +409,19 @@ pub struct StandingSettle {
 /// robot in free flight, over `window_s`.
 ///
 /// # Errors
-/// [`BackendError`] from the backend, or [`BackendError::Build`] if the specs are invalid.
+/// [`BackendError`] from the backend.
 pub fn servo_step_response<B: PhysicsBackend>(
     backend: B,
-    scene: &Scene,
+    scene: &CompiledScene,
     step_rad: f64,
     window_s: f64,
 ) -> Result<StepResponse, BackendError> {
-    let name = backend.name().to_string();
-    let env = Env::new(backend, scene, &EnvSpec::shipped()).map_err(|e| BackendError::Build {
-        backend: name.clone(),
-        message: e.to_string(),
-    })?;
+    let env = Env::new(backend, scene);
     let mut init = env.initial_state(0);
     init.body_position_m.z = 2.0;
     let j = joint_index(Leg::LF, JointKind::Knee);
     let joint = env.model().joints[j].name.clone();
-    let dt = env.backend().timestep();
+    let dt = scene.timestep_s();
     let mut b = env.into_backend();
     b.reset(&init)?;
     let mut targets = init.joint_targets;
@@ -469,18 +465,14 @@ pub fn servo_step_response<B: PhysicsBackend>(
 /// Measures the twin standing on flat ground for 2 s from the spawn pose.
 ///
 /// # Errors
-/// [`BackendError`] from the backend, or [`BackendError::Build`] if the specs are invalid.
+/// [`BackendError`] from the backend.
 pub fn standing_settle<B: PhysicsBackend>(
     backend: B,
-    scene: &Scene,
+    scene: &CompiledScene,
 ) -> Result<StandingSettle, BackendError> {
-    let name = backend.name().to_string();
-    let env = Env::new(backend, scene, &EnvSpec::shipped()).map_err(|e| BackendError::Build {
-        backend: name,
-        message: e.to_string(),
-    })?;
+    let env = Env::new(backend, scene);
     let init = env.initial_state(0);
-    let dt = env.backend().timestep();
+    let dt = scene.timestep_s();
     let mut b = env.into_backend();
     b.reset(&init)?;
     b.set_joint_targets(&init.joint_targets);

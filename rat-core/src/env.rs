@@ -17,7 +17,6 @@
 //! # impl PhysicsBackend for Glide {
 //! #   type Snapshot = f64;
 //! #   fn name(&self) -> &'static str { "glide" }
-//! #   fn timestep(&self) -> f64 { 0.002 }
 //! #   fn reset(&mut self, _: &InitialState) -> Result<(), BackendError> { self.t = 0.0; Ok(()) }
 //! #   fn set_joint_targets(&mut self, _: &[f64; NUM_JOINTS]) {}
 //! #   fn step(&mut self) -> Result<(), BackendError> { self.t += 0.002; Ok(()) }
@@ -31,8 +30,8 @@
 //! #   fn snapshot(&mut self) -> Result<f64, BackendError> { Ok(self.t) }
 //! #   fn restore(&mut self, s: &f64) -> Result<(), BackendError> { self.t = *s; Ok(()) }
 //! # }
-//! let scene = Scene::shipped("flat").unwrap();
-//! let mut env = Env::new(Glide { t: 0.0 }, &scene, &EnvSpec::shipped()).unwrap();
+//! let scene = rat_core::scene::CompiledScene::shipped("flat").unwrap();
+//! let mut env = Env::new(Glide { t: 0.0 }, &scene);
 //! let (obs, _info) = env.reset(7).unwrap();
 //! assert_eq!(obs.len(), 12);
 //! let out = env.step(&[1.0; 4]).unwrap();
@@ -48,8 +47,9 @@ use crate::error::{BackendError, DivergenceReason, EnvError, SpecError};
 use crate::leg::{Leg, NUM_JOINTS};
 use crate::mapping::ActionMapper;
 use crate::model::RobotModel;
+use crate::scene::CompiledScene;
 use crate::spec::{
-    ActionSpace, EnvSpec, ImuNoiseSpec, MAX_IMU_LATENCY_STEPS, Scene, TerrainSpec, VelocityFrame,
+    ActionSpace, EnvSpec, ImuNoiseSpec, MAX_IMU_LATENCY_STEPS, TerrainSpec, VelocityFrame,
 };
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -226,13 +226,8 @@ struct Episode {
 /// The environment over a backend `B`, with filter `F` for the timing pool.
 pub struct Env<B: PhysicsBackend, F: ClusterFilter + Default = IncrementalMean> {
     backend: B,
-    model: RobotModel,
-    terrain: TerrainSpec,
-    spec: EnvSpec,
-    mapper: ActionMapper,
-    cluster: TimeCluster,
+    scene: CompiledScene,
     direction: Vector3<f64>,
-    stand: [f64; NUM_JOINTS],
     vel_filter: F,
     gyro_filter: F,
     true_vel_filter: F,
@@ -244,58 +239,34 @@ pub struct Env<B: PhysicsBackend, F: ClusterFilter + Default = IncrementalMean> 
 }
 
 impl<B: PhysicsBackend> Env<B, IncrementalMean> {
-    /// An env with the default mean filter.
-    ///
-    /// # Errors
-    /// [`SpecError`] if the specs are invalid or the gait gives no whole time cluster.
-    pub fn new(backend: B, scene: &Scene, spec: &EnvSpec) -> Result<Self, SpecError> {
-        Env::with_filter(backend, scene, spec)
+    /// An env with the default mean filter over a backend built from `scene`.
+    pub fn new(backend: B, scene: &CompiledScene) -> Self {
+        Env::with_filter(backend, scene)
     }
 }
 
 impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
-    /// An env with filter type `F`.
-    ///
-    /// # Errors
-    /// [`SpecError`] if the specs are invalid or the gait gives no whole time cluster.
-    pub fn with_filter(backend: B, scene: &Scene, spec: &EnvSpec) -> Result<Self, SpecError> {
-        spec.validate()?;
-        scene.terrain.validate()?;
-        let model = RobotModel::compile(&scene.robot)?;
-        let mapper = ActionMapper::new(&scene.robot, spec)?;
-        let cluster = mapper.cluster();
-        let dt = backend.timestep();
-        if (dt - scene.robot.simulation.timestep_s).abs() > 1e-12 {
-            return Err(SpecError::invalid(
-                "env",
-                "simulation.timestep_s",
-                scene.robot.simulation.timestep_s,
-                format!("the backend `{}` steps at {dt} s", backend.name()),
-            ));
-        }
-        let stand = mapper
-            .stand()
-            .map_err(|e| SpecError::invalid("env", "curves", "centre", e.to_string()))?
-            .targets;
-        let direction = Vector3::from(spec.reward.direction).normalize();
-        Ok(Env {
+    /// An env with filter type `F` over a backend built from `scene`.
+    pub fn with_filter(backend: B, scene: &CompiledScene) -> Self {
+        let spec = scene.env();
+        Env {
             backend,
-            model,
-            terrain: scene.terrain.clone(),
-            spec: spec.clone(),
-            mapper,
-            cluster,
-            direction,
-            stand,
+            direction: Vector3::from(spec.reward.direction).normalize(),
+            imu: spec.episode.imu,
+            scene: scene.clone(),
             vel_filter: F::default(),
             gyro_filter: F::default(),
             true_vel_filter: F::default(),
-            imu: spec.episode.imu,
             noise_rng: ChaCha8Rng::seed_from_u64(0),
             delay: DelayLine::default(),
             episode: None,
             trace: None,
-        })
+        }
+    }
+
+    /// The compiled scene.
+    pub fn scene(&self) -> &CompiledScene {
+        &self.scene
     }
 
     /// The backend.
@@ -315,48 +286,48 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
 
     /// The env spec.
     pub fn spec(&self) -> &EnvSpec {
-        &self.spec
+        self.scene.env()
     }
 
     /// The terrain.
     pub fn terrain(&self) -> &TerrainSpec {
-        &self.terrain
+        self.scene.terrain()
     }
 
     /// The compiled robot.
     pub fn model(&self) -> &RobotModel {
-        &self.model
+        self.scene.model()
     }
 
     /// The action mapper.
     pub fn mapper(&self) -> &ActionMapper {
-        &self.mapper
+        self.scene.mapper()
     }
 
     /// The time cluster layout.
     pub fn cluster(&self) -> TimeCluster {
-        self.cluster
+        self.scene.cluster()
     }
 
     /// The action space.
     pub fn action_space(&self) -> ActionSpace {
-        self.spec.action_space
+        self.scene.env().action_space
     }
 
     /// Physics steps per `step` call: `n_step` (hierarchical) or 1 (joint).
     pub fn physics_steps_per_step(&self) -> u32 {
-        match self.spec.action_space {
-            ActionSpace::Hierarchical => self.cluster.n_step(),
+        match self.scene.env().action_space {
+            ActionSpace::Hierarchical => self.scene.cluster().n_step(),
             ActionSpace::Joint => 1,
         }
     }
 
     /// `step` calls until truncation.
     pub fn max_steps(&self) -> u64 {
-        let n = u64::from(self.spec.episode.max_rl_steps);
-        match self.spec.action_space {
+        let n = u64::from(self.scene.env().episode.max_rl_steps);
+        match self.scene.env().action_space {
             ActionSpace::Hierarchical => n,
-            ActionSpace::Joint => n * u64::from(self.cluster.n_step()),
+            ActionSpace::Joint => n * u64::from(self.scene.cluster().n_step()),
         }
     }
 
@@ -387,7 +358,7 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
 
     /// The initial state for `seed`: the standing pose on the terrain with the spec's noise.
     pub fn initial_state(&self, seed: u64) -> InitialState {
-        let noise = self.spec.episode.init_noise;
+        let noise = self.scene.env().episode.init_noise;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut u = |h: f64| {
             if h > 0.0 {
@@ -399,15 +370,15 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
         let dx = u(noise.position_xy_m);
         let dy = u(noise.position_xy_m);
         let yaw = u(noise.yaw_rad);
-        let mut joints = self.stand;
+        let mut joints = self.scene.stand();
         for (j, q) in joints.iter_mut().enumerate() {
-            let (lo, hi) = self.model.joints[j].range_rad;
+            let (lo, hi) = self.scene.model().joints[j].range_rad;
             *q = (*q + u(noise.joint_rad)).clamp(lo, hi);
         }
         // Lowest foot point (capsule radius below the foot tip) on the terrain, plus 1 mm.
-        let feet = self.model.feet_in_trunk(&joints);
+        let feet = self.scene.model().feet_in_trunk(&joints);
         let rot = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
-        let r = self.model.bodies[self.model.feet[0].body].geoms[self.model.feet[0].geom].shape;
+        let r = self.scene.model().bodies[self.scene.model().feet[0].body].geoms[self.scene.model().feet[0].geom].shape;
         let radius = match r {
             crate::model::GeomShape::Capsule { radius, .. } => radius,
             _ => 0.0,
@@ -416,12 +387,12 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             .iter()
             .map(|f| {
                 let w = rot * f;
-                self.terrain.height_at(dx + w.x, dy + w.y) - w.z + radius
+                self.scene.terrain().height_at(dx + w.x, dy + w.y) - w.z + radius
             })
             .fold(f64::NEG_INFINITY, f64::max)
             + 0.001;
         InitialState {
-            body_position_m: Vector3::new(dx, dy, z) - rot * self.model.imu_position,
+            body_position_m: Vector3::new(dx, dy, z) - rot * self.scene.model().imu_position,
             body_orientation: rot,
             joint_angles: joints,
             joint_targets: joints,
@@ -440,8 +411,8 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             t.clear();
         }
         self.backend.reset(&initial)?;
-        self.backend.set_joint_targets(&self.stand);
-        let settle = self.spec.episode.settle_steps;
+        self.backend.set_joint_targets(&self.scene.stand());
+        let settle = self.scene.env().episode.settle_steps;
         let window = u64::from(self.physics_steps_per_step());
         self.vel_filter.reset();
         self.gyro_filter.reset();
@@ -462,9 +433,9 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             if u64::from(settle - k) <= window {
                 self.push_filters(&frame);
             }
-            self.record(&frame, 0, &self.stand.clone(), [0.0; 8]);
+            self.record(&frame, 0, &self.scene.stand(), [0.0; 8]);
         }
-        let mut obs = Observation::new(self.spec.action_space.observation_dim());
+        let mut obs = Observation::new(self.scene.env().action_space.observation_dim());
         let (v, g) = if settle > 0 {
             (self.vel_filter.value(), self.gyro_filter.value())
         } else {
@@ -494,7 +465,7 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
     }
 
     fn frame_velocity(&self, f: &SensorFrame) -> Vector3<f64> {
-        match self.spec.reward.velocity_frame {
+        match self.scene.env().reward.velocity_frame {
             VelocityFrame::World => f.imu_velocity_world(),
             VelocityFrame::Body => f.imu_velocity_body,
         }
@@ -550,7 +521,7 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
         v: Vector3<f64>,
         g: Vector3<f64>,
     ) {
-        let n = self.spec.action_space.action_dim();
+        let n = self.scene.env().action_space.action_dim();
         obs.values[n] = f64::from(phase);
         obs.values[n + 1] = reward;
         obs.values[n + 2..n + 5].copy_from_slice(v.as_slice());
@@ -558,7 +529,7 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
     }
 
     fn validate_action(&self, action: &[f64]) -> Result<(), EnvError> {
-        let space = self.spec.action_space;
+        let space = self.scene.env().action_space;
         if action.len() != space.action_dim() {
             return Err(EnvError::ActionLength {
                 expected: space.action_dim(),
@@ -595,20 +566,20 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             _ => return Err(EnvError::NeedsReset),
         };
         self.validate_action(action)?;
-        let space = self.spec.action_space;
+        let space = self.scene.env().action_space;
         let n = self.physics_steps_per_step();
-        let phase = self.cluster.phase_index(ep.rl_step);
-        let dt = self.backend.timestep();
+        let phase = self.scene.cluster().phase_index(ep.rl_step);
+        let dt = self.scene.timestep_s();
         let mut a = [0.0; 8];
         a[..action.len()].copy_from_slice(action);
         let (joint_targets, joint_clipped) = match space {
             ActionSpace::Joint => {
-                let (lo, hi) = self.mapper.command_range();
+                let (lo, hi) = self.scene.mapper().command_range();
                 let mut m = [0.0; NUM_JOINTS];
                 for (mi, ai) in m.iter_mut().zip(action) {
                     *mi = lo + (ai + 1.0) * 0.5 * (hi - lo);
                 }
-                self.mapper.motors_to_targets(&m)
+                self.scene.mapper().motors_to_targets(&m)
             }
             ActionSpace::Hierarchical => ([0.0; NUM_JOINTS], 0),
         };
@@ -623,7 +594,7 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
         for _ in 0..n {
             let targets = match space {
                 ActionSpace::Hierarchical => {
-                    let m = self.mapper.map(ep.gait_step, ratios)?;
+                    let m = self.scene.mapper().map(ep.gait_step, ratios)?;
                     clipped += m.clipped;
                     m.targets
                 }
@@ -655,7 +626,7 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             for j in 0..NUM_JOINTS {
                 energy += (frame.joint_torques[j] * frame.joint_velocities[j]).abs() * dt;
             }
-            ep.passed |= frame.imu_position_world.x >= self.terrain.finish_line_x_m;
+            ep.passed |= frame.imu_position_world.x >= self.scene.terrain().finish_line_x_m;
             self.record(&frame, ep.rl_step + 1, &targets, a);
         }
         ep.rl_step += 1;
@@ -675,15 +646,15 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             Vector3::zeros()
         };
         let pos = frame.imu_position_world;
-        let height = pos.z - self.terrain.height_at(pos.x, pos.y);
+        let height = pos.z - self.scene.terrain().height_at(pos.x, pos.y);
         let mut terms = RewardTerms {
-            forward_velocity: self.spec.reward.k_vel * v_true.dot(&self.direction),
+            forward_velocity: self.scene.env().reward.k_vel * v_true.dot(&self.direction),
             termination_penalty: 0.0,
         };
         if termination.is_some() {
-            terms.termination_penalty = self.spec.episode.divergence_penalty;
-        } else if height < self.spec.episode.fall_height_m {
-            terms.termination_penalty = self.spec.episode.fall_penalty;
+            terms.termination_penalty = self.scene.env().episode.divergence_penalty;
+        } else if height < self.scene.env().episode.fall_height_m {
+            terms.termination_penalty = self.scene.env().episode.fall_penalty;
             termination = Some(Termination::Fell { height_m: height });
         }
         let reward = terms.total();
@@ -792,7 +763,6 @@ mod tests {
     fn mock(steps: Arc<AtomicU64>, targets: Arc<Mutex<Vec<[f64; NUM_JOINTS]>>>) -> MockBackend {
         let mut b = MockBackend::new();
         b.expect_name().return_const("mock");
-        b.expect_timestep().return_const(0.002);
         b.expect_reset().returning(|_| Ok(()));
         b.expect_set_joint_targets()
             .returning(move |t| targets.lock().unwrap().push(*t));
@@ -815,7 +785,8 @@ mod tests {
     }
 
     fn env_with(b: MockBackend, spec: &EnvSpec) -> Env<MockBackend> {
-        Env::new(b, &Scene::shipped("flat").unwrap(), spec).unwrap()
+        let scene = CompiledScene::new(Scene::shipped("flat").unwrap(), spec.clone()).unwrap();
+        Env::new(b, &scene)
     }
 
     #[test]
@@ -894,7 +865,6 @@ mod tests {
         let steps = Arc::new(AtomicU64::new(0));
         let mut b = MockBackend::new();
         b.expect_name().return_const("mock");
-        b.expect_timestep().return_const(0.002);
         b.expect_reset().returning(|_| Ok(()));
         b.expect_set_joint_targets().return_const(());
         let s2 = steps.clone();
@@ -943,7 +913,6 @@ mod tests {
         let steps = Arc::new(AtomicU64::new(0));
         let mut b = MockBackend::new();
         b.expect_name().return_const("mock");
-        b.expect_timestep().return_const(0.002);
         b.expect_reset().returning(|_| Ok(()));
         b.expect_set_joint_targets().return_const(());
         let s2 = steps.clone();
@@ -976,7 +945,6 @@ mod tests {
     fn engine_errors_other_than_divergence_are_returned() {
         let mut b = MockBackend::new();
         b.expect_name().return_const("mock");
-        b.expect_timestep().return_const(0.002);
         b.expect_reset().returning(|_| Ok(()));
         b.expect_set_joint_targets().return_const(());
         b.expect_step().returning(|| {
@@ -1034,7 +1002,6 @@ mod tests {
         let steps = Arc::new(AtomicU64::new(0));
         let mut b = MockBackend::new();
         b.expect_name().return_const("mock");
-        b.expect_timestep().return_const(0.002);
         b.expect_reset().returning(|_| Ok(()));
         b.expect_set_joint_targets().return_const(());
         let s2 = steps.clone();

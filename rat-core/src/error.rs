@@ -319,3 +319,44 @@ pub enum RolloutError {
         env_space: &'static str,
     },
 }
+
+/// Errors of an engine [`Registry`](crate::engine::Registry).
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum RegistryError {
+    /// No engine of that name is known.
+    #[error("unknown engine `{name}`; this build has: {}", available.join(", "))]
+    Unknown {
+        /// The requested name.
+        name: String,
+        /// The engines this build can run.
+        available: Vec<String>,
+    },
+    /// A known engine this build does not include.
+    #[error("engine `{name}` is not compiled into this build (build with --features {feature}); this build has: {}", available.join(", "))]
+    NotCompiled {
+        /// The engine's name.
+        name: String,
+        /// The cargo feature that includes it.
+        feature: &'static str,
+        /// The engines this build can run.
+        available: Vec<String>,
+    },
+    /// Two engines registered under one id.
+    #[error("engine `{name}` is registered twice")]
+    Duplicate {
+        /// The engine's name.
+        name: String,
+    },
+    /// A list names an engine twice.
+    #[error("engine `{name}` is listed twice")]
+    Repeated {
+        /// The engine's name.
+        name: String,
+    },
+    /// A list of engines is empty.
+    #[error("the list of engines is empty")]
+    Empty,
+    /// The engine failed to compile a scene.
+    #[error(transparent)]
+    Backend(Box<BackendError>),
+}

@@ -8,7 +8,11 @@
 //! - [`kinematics`]: closed-form leg IK/FK (eq. 8) and the motor-to-joint transmission;
 //! - [`mapping`]: the hierarchical action mapping (eq. 2-7) from 4 ratios to 8 joint targets;
 //! - [`cluster`]: time clusters (eq. 9) and the timing pool's filters (eq. 10-11);
-//! - [`backend`]: the thin [`PhysicsBackend`] trait engines implement;
+//! - [`scene`]: a robot, terrain and env spec validated and compiled once ([`CompiledScene`]);
+//! - [`backend`]: the thin [`PhysicsBackend`] trait engines implement (and `MockBackend`, feature
+//!   `mock`);
+//! - [`engine`]: engines as factories ([`Engine`]: compile a scene once, make simulations
+//!   cheaply) and a [`Registry`] of them;
 //! - [`env`](mod@env): the Gymnasium-style env (state eq. 12, reward eq. 13);
 //! - [`policy`], [`rollout`]: the policy trait and episode summaries;
 //! - `testing` (feature `testing`): the conformance kit every backend runs.
@@ -22,6 +26,7 @@ pub use nalgebra;
 pub mod backend;
 pub mod canonical;
 pub mod cluster;
+pub mod engine;
 pub mod env;
 pub mod error;
 mod fastmath;
@@ -32,12 +37,15 @@ pub mod model;
 pub mod policy;
 pub mod randomization;
 pub mod rollout;
+pub mod scene;
 pub mod spec;
 #[cfg(feature = "testing")]
 pub mod testing;
 pub mod timing;
 
 pub use backend::{InitialState, PhysicsBackend, SensorFrame};
+pub use engine::{Compiled, DynBackend, DynCompiled, DynEngine, Engine, EngineId, Registry};
 pub use env::{Env, Observation, StepInfo, StepResult};
 pub use error::{BackendError, EnvError, KinematicsError, SpecError};
 pub use leg::{Leg, LegKind};
+pub use scene::CompiledScene;

@@ -1,11 +1,11 @@
 //! The backend conformance kit: checks every backend must pass, on real physics.
 //!
-//! Each check builds fresh backends with the caller's `build` function and returns a
-//! [`ConformanceFailure`] describing what deviated, with the measured numbers. Backends run the whole
-//! kit as separate tests with [`conformance_tests!`](crate::conformance_tests):
+//! Each check compiles the shipped scenes with the caller's [`Engine`], makes fresh backends of
+//! them and returns a [`ConformanceFailure`] describing what deviated, with the measured numbers.
+//! Backends run the whole kit as separate tests with [`conformance_tests!`](crate::conformance_tests):
 //!
 //! ```ignore
-//! rat_core::conformance_tests!(|scene| my_engine::MyBackend::new(scene));
+//! rat_core::conformance_tests!(my_engine::MyEngine::default());
 //! ```
 //!
 //! Engines that also build the canonical scenes ([`CanonicalBackend`]) run the canonical-scene
@@ -21,10 +21,12 @@ use crate::backend::{InitialState, PhysicsBackend, SensorFrame};
 use crate::canonical::{
     self, BodySample, CanonicalBackend, CanonicalScene, FreeFallSpec, PendulumSpec, SlidingBoxSpec,
 };
+use crate::engine::Engine;
 use crate::env::Env;
 use crate::error::BackendError;
 use crate::leg::{JointKind, Leg, joint_index};
-use crate::spec::{EnvSpec, Scene};
+use crate::scene::CompiledScene;
+use std::sync::Arc;
 use nalgebra::Vector3;
 use std::fmt;
 
@@ -64,14 +66,17 @@ fn backend_err(check: &'static str) -> impl Fn(BackendError) -> ConformanceFailu
 
 /// A backend wrapped in an env over the shipped robot, so the kit can use the env's initial state
 /// and the trot mapping while driving the backend directly.
-fn env_for<B: PhysicsBackend>(
+fn env_for<E: Engine>(
     check: &'static str,
     terrain: &str,
-    build: &impl Fn(&Scene) -> Result<B, BackendError>,
-) -> Result<Env<B>, ConformanceFailure> {
-    let scene = Scene::shipped(terrain).map_err(|e| fail(check, e.to_string()))?;
-    let backend = build(&scene).map_err(backend_err(check))?;
-    Env::new(backend, &scene, &EnvSpec::shipped()).map_err(|e| fail(check, e.to_string()))
+    engine: &E,
+) -> Result<Env<E::Backend>, ConformanceFailure> {
+    let scene = CompiledScene::shipped(terrain).map_err(|e| fail(check, e.to_string()))?;
+    let model = Arc::new(engine.compile(&scene).map_err(backend_err(check))?);
+    let backend = engine
+        .instantiate(&scene, &model)
+        .map_err(backend_err(check))?;
+    Ok(Env::new(backend, &scene))
 }
 
 /// Drives `steps` physics steps of the open-loop trot (a = 1) from the seed-0 standing state,
@@ -107,12 +112,10 @@ fn first_difference(a: &[SensorFrame], b: &[SensorFrame]) -> Option<usize> {
 ///
 /// # Errors
 /// [`ConformanceFailure`] naming the first differing step.
-pub fn determinism<B: PhysicsBackend>(
-    build: impl Fn(&Scene) -> Result<B, BackendError>,
-) -> Outcome {
+pub fn determinism<E: Engine>(engine: &E) -> Outcome {
     const C: &str = "determinism";
-    let a = trot_frames(C, &mut env_for(C, "planks", &build)?, 400)?;
-    let b = trot_frames(C, &mut env_for(C, "planks", &build)?, 400)?;
+    let a = trot_frames(C, &mut env_for(C, "planks", engine)?, 400)?;
+    let b = trot_frames(C, &mut env_for(C, "planks", engine)?, 400)?;
     match first_difference(&a, &b) {
         None => Ok(()),
         Some(k) => Err(fail(
@@ -129,11 +132,9 @@ pub fn determinism<B: PhysicsBackend>(
 ///
 /// # Errors
 /// [`ConformanceFailure`] with the offending value.
-pub fn sensors_finite<B: PhysicsBackend>(
-    build: impl Fn(&Scene) -> Result<B, BackendError>,
-) -> Outcome {
+pub fn sensors_finite<E: Engine>(engine: &E) -> Outcome {
     const C: &str = "sensors_finite";
-    let mut env = env_for(C, "flat", &build)?;
+    let mut env = env_for(C, "flat", engine)?;
     for (k, f) in trot_frames(C, &mut env, 1000)?.iter().enumerate() {
         if let Some(r) = f.non_finite() {
             return Err(fail(C, format!("step {k}: {r}")));
@@ -147,7 +148,7 @@ pub fn sensors_finite<B: PhysicsBackend>(
                 ),
             ));
         }
-        let t = (k + 1) as f64 * env.backend().timestep();
+        let t = (k + 1) as f64 * env.scene().timestep_s();
         if (f.sim_time_s - t).abs() > 1e-9 {
             return Err(fail(
                 C,
@@ -163,9 +164,9 @@ pub fn sensors_finite<B: PhysicsBackend>(
 ///
 /// # Errors
 /// [`ConformanceFailure`] with the measured height (m) and drift (m/s).
-pub fn standing<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendError>) -> Outcome {
+pub fn standing<E: Engine>(engine: &E) -> Outcome {
     const C: &str = "standing";
-    let mut env = env_for(C, "flat", &build)?;
+    let mut env = env_for(C, "flat", engine)?;
     let init = env.initial_state(0);
     let b = env.backend_mut();
     b.reset(&init).map_err(backend_err(C))?;
@@ -215,16 +216,14 @@ pub fn standing<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendEr
 ///
 /// # Errors
 /// [`ConformanceFailure`] naming the first differing step.
-pub fn snapshot_round_trip<B: PhysicsBackend>(
-    build: impl Fn(&Scene) -> Result<B, BackendError>,
-) -> Outcome {
+pub fn snapshot_round_trip<E: Engine>(engine: &E) -> Outcome {
     const C: &str = "snapshot_round_trip";
-    let mut env = env_for(C, "logs", &build)?;
+    let mut env = env_for(C, "logs", engine)?;
     trot_frames(C, &mut env, 300)?;
     let mapper = env.mapper().clone();
     let b = env.backend_mut();
     let snap = b.snapshot().map_err(backend_err(C))?;
-    let run = |b: &mut B| -> Result<Vec<SensorFrame>, ConformanceFailure> {
+    let run = |b: &mut E::Backend| -> Result<Vec<SensorFrame>, ConformanceFailure> {
         let mut out = vec![];
         for k in 300..600 {
             let m = mapper
@@ -268,12 +267,12 @@ fn airborne<B: PhysicsBackend>(
 ///
 /// # Errors
 /// [`ConformanceFailure`] with measured and expected velocity (m/s) and drop (m).
-pub fn free_fall<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendError>) -> Outcome {
+pub fn free_fall<E: Engine>(engine: &E) -> Outcome {
     const C: &str = "free_fall";
-    let mut env = env_for(C, "flat", &build)?;
+    let mut env = env_for(C, "flat", engine)?;
     let g = env.model().gravity_mps2;
     let init = airborne(C, &mut env, 1.0)?;
-    let dt = env.backend().timestep();
+    let dt = env.scene().timestep_s();
     let n = (0.2 / dt).round() as usize;
     let b = env.backend_mut();
     let mut f = b.sensors().map_err(backend_err(C))?;
@@ -312,9 +311,9 @@ pub fn free_fall<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendE
 ///
 /// # Errors
 /// [`ConformanceFailure`] with the joint, its angle and target (rad).
-pub fn servo_step<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, BackendError>) -> Outcome {
+pub fn servo_step<E: Engine>(engine: &E) -> Outcome {
     const C: &str = "servo_step";
-    let mut env = env_for(C, "flat", &build)?;
+    let mut env = env_for(C, "flat", engine)?;
     let init = airborne(C, &mut env, 1.0)?;
     let mut targets = init.joint_targets;
     let lf_knee = joint_index(Leg::LF, JointKind::Knee);
@@ -334,7 +333,7 @@ pub fn servo_step<B: PhysicsBackend>(build: impl Fn(&Scene) -> Result<B, Backend
             ));
         }
     }
-    let dt = env.backend().timestep();
+    let dt = env.scene().timestep_s();
     let b = env.backend_mut();
     b.set_joint_targets(&targets);
     let mut f = b.sensors().map_err(backend_err(C))?;
@@ -550,34 +549,34 @@ macro_rules! canonical_tests {
     };
 }
 
-/// Generates one `#[test]` per conformance check for a backend built by `$build: Fn(&Scene) ->
-/// Result<B, BackendError>`.
+/// Generates one `#[test]` per conformance check for the engine `$engine` (an expression of a type
+/// implementing [`Engine`]).
 #[macro_export]
 macro_rules! conformance_tests {
-    ($build:expr) => {
+    ($engine:expr) => {
         #[test]
         fn conformance_determinism() {
-            $crate::testing::determinism($build).unwrap();
+            $crate::testing::determinism(&$engine).unwrap();
         }
         #[test]
         fn conformance_sensors_finite() {
-            $crate::testing::sensors_finite($build).unwrap();
+            $crate::testing::sensors_finite(&$engine).unwrap();
         }
         #[test]
         fn conformance_standing() {
-            $crate::testing::standing($build).unwrap();
+            $crate::testing::standing(&$engine).unwrap();
         }
         #[test]
         fn conformance_snapshot_round_trip() {
-            $crate::testing::snapshot_round_trip($build).unwrap();
+            $crate::testing::snapshot_round_trip(&$engine).unwrap();
         }
         #[test]
         fn conformance_free_fall() {
-            $crate::testing::free_fall($build).unwrap();
+            $crate::testing::free_fall(&$engine).unwrap();
         }
         #[test]
         fn conformance_servo_step() {
-            $crate::testing::servo_step($build).unwrap();
+            $crate::testing::servo_step(&$engine).unwrap();
         }
     };
 }

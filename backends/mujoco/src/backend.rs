@@ -9,7 +9,7 @@ use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
 use rat_core::error::{BackendError, DivergenceReason};
 use rat_core::leg::NUM_JOINTS;
 use rat_core::nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use rat_core::spec::Scene;
+use rat_core::scene::CompiledScene;
 use std::sync::Arc;
 
 /// The state MuJoCo integrates: time, `qpos`, `qvel`, actuator activations, warm start, controls,
@@ -106,7 +106,7 @@ impl MujocoBackend {
     ///
     /// # Errors
     /// As [`MujocoModel::new`] and [`from_model`](Self::from_model).
-    pub fn new(scene: &Scene) -> Result<MujocoBackend, BackendError> {
+    pub fn new(scene: &CompiledScene) -> Result<MujocoBackend, BackendError> {
         MujocoBackend::from_model(Arc::new(MujocoModel::new(scene)?))
     }
 
@@ -324,9 +324,6 @@ impl PhysicsBackend for MujocoBackend {
         NAME
     }
 
-    fn timestep(&self) -> f64 {
-        self.model.timestep()
-    }
 
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
         check_initial(initial)?;

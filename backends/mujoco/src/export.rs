@@ -8,7 +8,8 @@
 
 use crate::mjcf;
 use rat_core::error::BackendError;
-use rat_core::spec::{Scene, TerrainSpec};
+use rat_core::scene::CompiledScene;
+use rat_core::spec::TerrainSpec;
 use std::path::{Path, PathBuf};
 
 /// The directory of the generated files relative to the workspace root.
@@ -33,7 +34,7 @@ pub fn shipped_models() -> Result<Vec<(String, String)>, BackendError> {
     TerrainSpec::NAMES
         .iter()
         .map(|t| {
-            let scene = Scene::shipped(t).map_err(|e| BackendError::Build {
+            let scene = CompiledScene::shipped(t).map_err(|e| BackendError::Build {
                 backend: crate::NAME.into(),
                 message: e.to_string(),
             })?;

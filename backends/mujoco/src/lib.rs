@@ -25,10 +25,10 @@
 //!
 //! ```
 //! use rat_core::PhysicsBackend;
-//! use rat_core::spec::{EnvSpec, Scene};
-//! let scene = Scene::shipped("flat").unwrap();
+//! use rat_core::scene::CompiledScene;
+//! let scene = CompiledScene::shipped("flat").unwrap();
 //! let backend = rat_mujoco::MujocoBackend::new(&scene).unwrap();
-//! let mut env = rat_core::Env::new(backend, &scene, &EnvSpec::shipped()).unwrap();
+//! let mut env = rat_core::Env::new(backend, &scene);
 //! env.reset(0).unwrap();
 //! let out = env.step(&[1.0; 4]).unwrap();
 //! assert!(!out.terminated);
@@ -38,6 +38,7 @@
 
 mod backend;
 pub mod canonical;
+mod engine;
 pub mod export;
 mod guard;
 mod mjcf;
@@ -45,6 +46,7 @@ mod model;
 pub mod names;
 
 pub use backend::{MujocoBackend, MujocoSnapshot};
+pub use engine::MujocoEngine;
 pub use mjcf::{TOUCH_SITE_SCALE, mjcf};
 pub use model::MujocoModel;
 pub use mujoco_rs;

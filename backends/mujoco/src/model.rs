@@ -6,7 +6,7 @@ use rat_core::error::BackendError;
 use rat_core::leg::{Leg, NUM_JOINTS};
 use rat_core::model::RobotModel;
 use rat_core::nalgebra::Vector3;
-use rat_core::spec::Scene;
+use rat_core::scene::CompiledScene;
 use std::hash::{Hash, Hasher};
 use std::sync::Arc;
 
@@ -103,10 +103,9 @@ impl MujocoModel {
     /// [`BackendError::VersionMismatch`] when the loaded library is not MuJoCo 3.17.0;
     /// [`BackendError::Build`] when the specs do not compile or MuJoCo rejects the model (with
     /// MuJoCo's message).
-    pub fn new(scene: &Scene) -> Result<MujocoModel, BackendError> {
+    pub fn new(scene: &CompiledScene) -> Result<MujocoModel, BackendError> {
         let xml = mjcf(scene)?;
-        let robot = RobotModel::compile(&scene.robot).map_err(|e| build_err(e.to_string()))?;
-        Self::from_xml(xml, robot)
+        Self::from_xml(xml, scene.model().clone())
     }
 
     fn from_xml(xml: String, robot: RobotModel) -> Result<MujocoModel, BackendError> {

@@ -13,7 +13,8 @@ use rat_core::error::{BackendError, DivergenceReason};
 use rat_core::leg::{Leg, NUM_JOINTS};
 use rat_core::model::RobotModel;
 use rat_core::nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use rat_core::spec::{Friction, Scene, TerrainShape};
+use rat_core::scene::CompiledScene;
+use rat_core::spec::{Friction, TerrainShape};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -196,6 +197,11 @@ fn quat_from_pb(q: [f64; 4]) -> UnitQuaternion<f64> {
 }
 
 impl PyBulletBackend {
+    /// Physics timestep of the simulation (s): the scene's.
+    pub fn timestep(&self) -> f64 {
+        self.dt
+    }
+
     /// The shipped servo mode and solver settings on `scene`.
     ///
     /// # Errors
@@ -203,7 +209,7 @@ impl PyBulletBackend {
     /// numpy or pybullet 3.2.7 is missing; [`BackendError::Build`] when the scene cannot be built
     /// (invalid spec, frictions Bullet cannot combine as the spec says); [`BackendError::Engine`]
     /// for pybullet failures.
-    pub fn new(scene: &Scene) -> Result<PyBulletBackend, BackendError> {
+    pub fn new(scene: &CompiledScene) -> Result<PyBulletBackend, BackendError> {
         Self::with_options(scene, PyBulletOptions::default())
     }
 
@@ -212,7 +218,7 @@ impl PyBulletBackend {
     /// # Errors
     /// As [`new`](Self::new); also [`BackendError::Build`] for zero solver iterations.
     pub fn with_options(
-        scene: &Scene,
+        scene: &CompiledScene,
         options: PyBulletOptions,
     ) -> Result<PyBulletBackend, BackendError> {
         python::ensure()?;
@@ -229,17 +235,12 @@ impl PyBulletBackend {
                 "contact compliance {c:?}: stiffness must be positive, damping non-negative, both finite"
             )));
         }
-        let model = RobotModel::compile(&scene.robot).map_err(|e| build_err(e.to_string()))?;
-        scene
-            .terrain
-            .validate()
-            .map_err(|e| build_err(e.to_string()))?;
-        Python::attach(|py| Self::build(py, scene, &model, options))
+        Python::attach(|py| Self::build(py, scene, scene.model(), options))
     }
 
     fn build(
         py: Python<'_>,
-        scene: &Scene,
+        scene: &CompiledScene,
         model: &RobotModel,
         options: PyBulletOptions,
     ) -> Result<PyBulletBackend, BackendError> {
@@ -282,7 +283,7 @@ impl PyBulletBackend {
                 )
             })
             .collect();
-        let terrain = &scene.terrain;
+        let terrain = scene.terrain();
         let mut terrain_frictions = vec![terrain.friction];
         terrain_frictions.extend(
             terrain
@@ -797,9 +798,6 @@ impl PhysicsBackend for PyBulletBackend {
         BACKEND
     }
 
-    fn timestep(&self) -> f64 {
-        self.dt
-    }
 
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
         check_finite("initial body position", initial.body_position_m.as_slice())?;

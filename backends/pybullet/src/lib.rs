@@ -9,10 +9,10 @@
 //!
 //! ```no_run
 //! use rat_core::env::Env;
-//! use rat_core::spec::{EnvSpec, Scene};
-//! let scene = Scene::shipped("planks").unwrap();
+//! use rat_core::scene::CompiledScene;
+//! let scene = CompiledScene::shipped("planks").unwrap();
 //! let backend = rat_pybullet::PyBulletBackend::new(&scene).unwrap(); // or PyBulletWorker::new
-//! let mut env = Env::new(backend, &scene, &EnvSpec::shipped()).unwrap();
+//! let mut env = Env::new(backend, &scene);
 //! let (obs, _) = env.reset(0).unwrap();
 //! let out = env.step(&[1.0; 4]).unwrap();
 //! # let _ = (obs, out);
@@ -124,6 +124,7 @@
 mod backend;
 pub mod canonical;
 mod client;
+mod engine;
 pub mod friction;
 pub mod python;
 pub mod servo;
@@ -134,5 +135,6 @@ pub mod worker;
 pub use backend::{
     ConstraintSolver, ContactCompliance, PyBulletBackend, PyBulletOptions, PyBulletSnapshot,
 };
+pub use engine::{Placement, PyBulletEngine};
 pub use servo::ServoMode;
 pub use worker::{PyBulletWorker, PyBulletWorkerSnapshot};

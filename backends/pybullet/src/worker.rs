@@ -49,7 +49,8 @@ use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
 use rat_core::error::{BackendError, DivergenceReason};
 use rat_core::leg::NUM_JOINTS;
 use rat_core::nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use rat_core::spec::{RobotSpec, Scene, TerrainSpec};
+use rat_core::scene::CompiledScene;
+use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use std::collections::HashMap;
 use std::io::{BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
@@ -441,14 +442,19 @@ pub fn serve() -> i32 {
                 };
                 let robot = input.str().map_err(protocol_error)?;
                 let terrain = input.str().map_err(protocol_error)?;
+                let env = input.str().map_err(protocol_error)?;
                 let bad = |e: rat_core::error::SpecError| BackendError::Build {
                     backend: BACKEND.into(),
                     message: e.to_string(),
                 };
-                let scene = Scene {
-                    robot: RobotSpec::from_toml_str(&robot, "<worker>").map_err(bad)?,
-                    terrain: TerrainSpec::from_toml_str(&terrain, "<worker>").map_err(bad)?,
-                };
+                let scene = CompiledScene::new(
+                    Scene {
+                        robot: RobotSpec::from_toml_str(&robot, "<worker>").map_err(bad)?,
+                        terrain: TerrainSpec::from_toml_str(&terrain, "<worker>").map_err(bad)?,
+                    },
+                    EnvSpec::from_toml_str(&env, "<worker>").map_err(bad)?,
+                )
+                .map_err(bad)?;
                 let b = PyBulletBackend::with_options(
                     &scene,
                     PyBulletOptions {
@@ -578,13 +584,18 @@ impl std::fmt::Debug for PyBulletWorker {
 }
 
 impl PyBulletWorker {
+    /// Physics timestep of the simulation (s): the scene's.
+    pub fn timestep(&self) -> f64 {
+        self.dt
+    }
+
     /// A worker with the default options on `scene`, started from [`worker_executable`].
     ///
     /// # Errors
     /// [`BackendError::MissingDependency`] when no worker executable is found, or what
     /// [`PyBulletBackend::new`] returns in the worker (Python, pybullet, scene errors);
     /// [`BackendError::Engine`] when the process cannot be started.
-    pub fn new(scene: &Scene) -> Result<PyBulletWorker, BackendError> {
+    pub fn new(scene: &CompiledScene) -> Result<PyBulletWorker, BackendError> {
         Self::with_options(scene, PyBulletOptions::default())
     }
 
@@ -593,7 +604,7 @@ impl PyBulletWorker {
     /// # Errors
     /// As [`new`](Self::new).
     pub fn with_options(
-        scene: &Scene,
+        scene: &CompiledScene,
         options: PyBulletOptions,
     ) -> Result<PyBulletWorker, BackendError> {
         Self::spawn(&worker_executable()?, scene, options)
@@ -606,7 +617,7 @@ impl PyBulletWorker {
     /// the worker's [`PyBulletBackend::with_options`] returns.
     pub fn spawn(
         exe: &Path,
-        scene: &Scene,
+        scene: &CompiledScene,
         options: PyBulletOptions,
     ) -> Result<PyBulletWorker, BackendError> {
         let mut child = Command::new(exe)
@@ -652,8 +663,9 @@ impl PyBulletWorker {
                 w.request.f64(c.damping_ns_per_m);
             }
         }
-        w.request.str(&scene.robot.to_toml());
-        w.request.str(&scene.terrain.to_toml());
+        w.request.str(&scene.robot().to_toml());
+        w.request.str(&scene.terrain().to_toml());
+        w.request.str(&scene.env().to_toml());
         w.call(OP_INIT)?;
         w.dt = In(&w.reply).f64().map_err(protocol_error)?;
         Ok(w)
@@ -712,9 +724,6 @@ impl PhysicsBackend for PyBulletWorker {
         BACKEND
     }
 
-    fn timestep(&self) -> f64 {
-        self.dt
-    }
 
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
         self.begin();

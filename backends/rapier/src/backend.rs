@@ -8,9 +8,8 @@ use crate::settings::RapierSettings;
 use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
 use rat_core::error::{BackendError, DivergenceReason};
 use rat_core::leg::NUM_JOINTS;
-use rat_core::model::RobotModel;
 use rat_core::nalgebra::Vector3;
-use rat_core::spec::Scene;
+use rat_core::scene::CompiledScene;
 use std::hash::{Hash, Hasher};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
@@ -166,13 +165,18 @@ fn engine(message: String) -> BackendError {
     }
 }
 
-fn fingerprint(scene: &Scene, settings: &RapierSettings) -> u64 {
+fn fingerprint(scene: &CompiledScene, settings: &RapierSettings) -> u64 {
     let mut h = std::collections::hash_map::DefaultHasher::new();
-    format!("{scene:?}{settings:?}").hash(&mut h);
+    format!("{:?}{settings:?}", scene.scene()).hash(&mut h);
     h.finish()
 }
 
 impl RapierBackend {
+    /// Physics timestep of the simulation (s): the scene's.
+    pub fn timestep(&self) -> f64 {
+        self.dt
+    }
+
     /// Builds the scene with the default [`RapierSettings`]. The robot starts at rest with zero
     /// joint angles and the trunk frame at the origin, i.e. partly inside the ground: call
     /// [`reset`](PhysicsBackend::reset) with a real initial state before stepping.
@@ -180,7 +184,7 @@ impl RapierBackend {
     /// # Errors
     /// [`BackendError::Build`] when the robot or terrain spec is invalid or Rapier refuses the
     /// model.
-    pub fn new(scene: &Scene) -> Result<RapierBackend, BackendError> {
+    pub fn new(scene: &CompiledScene) -> Result<RapierBackend, BackendError> {
         RapierBackend::with_settings(scene, RapierSettings::default())
     }
 
@@ -189,7 +193,7 @@ impl RapierBackend {
     /// # Errors
     /// [`BackendError::Build`] when a setting or spec is invalid or Rapier refuses the model.
     pub fn with_settings(
-        scene: &Scene,
+        scene: &CompiledScene,
         settings: RapierSettings,
     ) -> Result<RapierBackend, BackendError> {
         settings.validate()?;
@@ -197,9 +201,8 @@ impl RapierBackend {
             backend: NAME.into(),
             message,
         };
-        scene.terrain.validate().map_err(|e| build(e.to_string()))?;
-        let model = RobotModel::compile(&scene.robot).map_err(|e| build(e.to_string()))?;
-        let (world, robot) = scene::build(&model, &scene.terrain, &settings).map_err(build)?;
+        let model = scene.model();
+        let (world, robot) = scene::build(model, scene.terrain(), &settings).map_err(build)?;
         let template = WorldState::capture(&world);
         Ok(RapierBackend {
             imu_from_com: model.imu_position - robot.trunk_com,
@@ -527,9 +530,6 @@ impl PhysicsBackend for RapierBackend {
         NAME
     }
 
-    fn timestep(&self) -> f64 {
-        self.dt
-    }
 
     /// # Errors
     /// [`BackendError::Engine`] for a non-finite value or a joint angle outside its range.

@@ -4,11 +4,11 @@
 //!
 //! ```
 //! use rat_core::env::Env;
-//! use rat_core::spec::{EnvSpec, Scene};
+//! use rat_core::scene::CompiledScene;
 //! use rat_rapier::RapierBackend;
 //!
-//! let scene = Scene::shipped("flat").unwrap();
-//! let mut env = Env::new(RapierBackend::new(&scene).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
+//! let scene = CompiledScene::shipped("flat").unwrap();
+//! let mut env = Env::new(RapierBackend::new(&scene).unwrap(), &scene);
 //! env.reset(0).unwrap();
 //! let out = env.step(&[1.0; 4]).unwrap();
 //! assert!(!out.terminated);
@@ -35,11 +35,13 @@ pub use rapier3d_f64 as rapier;
 mod backend;
 mod canonical;
 mod convert;
+mod engine;
 mod scene;
 mod servo;
 mod settings;
 
 pub use backend::{ContactReport, RapierBackend, RapierSnapshot};
+pub use engine::RapierEngine;
 pub use servo::{MIN_KD, Servo};
 pub use settings::{DivergenceLimits, RapierSettings, ServoLaw};
 
