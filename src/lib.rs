@@ -8,12 +8,12 @@
 //!
 //! ```
 //! # #[cfg(feature = "rapier")] {
-//! use rat_locomotion::core::{env::Env, rollout::rollout, spec::{EnvSpec, Scene}};
+//! use rat_locomotion::core::{env::Env, rollout::rollout, scene::CompiledScene};
 //! use rat_locomotion::policies::OpenLoopTrot;
 //! use rat_locomotion::rapier::RapierBackend;
 //!
-//! let scene = Scene::shipped("planks")?;
-//! let mut env = Env::new(RapierBackend::new(&scene)?, &scene, &EnvSpec::shipped())?;
+//! let scene = CompiledScene::shipped("planks")?;
+//! let mut env = Env::new(RapierBackend::new(&scene)?, &scene);
 //! let run = rollout(&mut env, &mut OpenLoopTrot::default(), 0, Some(8))?;
 //! assert_eq!(run.rl_steps, 8);
 //! assert!((run.sim_seconds - 0.752).abs() < 1e-9); // 8 x 47 x 0.002 s

@@ -2,24 +2,17 @@
 //! binaries find the MuJoCo library without any variable set by hand (the root build.rs RUNPATH).
 #![cfg(feature = "mujoco")]
 
-use rat_locomotion::core::spec::{EnvSpec, Scene};
+use rat_locomotion::core::scene::CompiledScene;
 use rat_locomotion::core::{Env, PhysicsBackend};
 use rat_locomotion::mujoco::{MujocoBackend, MujocoModel};
 use std::sync::Arc;
 
 #[test]
 fn the_facade_runs_mujoco_envs_on_one_shared_model() {
-    let scene = Scene::shipped("flat").unwrap();
+    let scene = CompiledScene::shipped("flat").unwrap();
     let model = Arc::new(MujocoModel::new(&scene).unwrap());
     let mut envs: Vec<_> = (0..2)
-        .map(|_| {
-            Env::new(
-                MujocoBackend::from_model(model.clone()).unwrap(),
-                &scene,
-                &EnvSpec::shipped(),
-            )
-            .unwrap()
-        })
+        .map(|_| Env::new(MujocoBackend::from_model(model.clone()).unwrap(), &scene))
         .collect();
     let mut heights = vec![];
     for env in &mut envs {

@@ -8,6 +8,7 @@ use rat_core::error::BackendError;
 use rat_core::leg::NUM_JOINTS;
 use rat_core::mapping::ActionMapper;
 use rat_core::nalgebra::Vector3;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, RobotSpec, Scene};
 use std::hint::black_box;
 
@@ -22,9 +23,6 @@ impl PhysicsBackend for Null {
     type Snapshot = f64;
     fn name(&self) -> &'static str {
         "null"
-    }
-    fn timestep(&self) -> f64 {
-        0.002
     }
     fn reset(&mut self, _: &InitialState) -> Result<(), BackendError> {
         self.t = 0.0;
@@ -89,12 +87,8 @@ fn env_step(c: &mut Criterion) {
     };
     let mut spec = EnvSpec::shipped();
     spec.episode.max_rl_steps = u32::MAX;
-    let mut env = Env::new(
-        Null { t: 0.0, frame },
-        &Scene::shipped("flat").unwrap(),
-        &spec,
-    )
-    .unwrap();
+    let scene = CompiledScene::new(Scene::shipped("flat").unwrap(), spec).unwrap();
+    let mut env = Env::new(Null { t: 0.0, frame }, &scene);
     env.reset(0).unwrap();
     c.bench_function("env_step_null_backend_47_physics_steps", |b| {
         b.iter(|| black_box(env.step(black_box(&[1.0; 4])).unwrap().reward))

@@ -9,6 +9,7 @@
 //! `--load L` adds about the work of a physics engine per physics step to the treadmill (see
 //! `rat_policies::testing`); 0 is the bare treadmill.
 use rat_bench::train::{TrainOptions, train};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_policies::testing::{Treadmill, TreadmillParams};
 use rat_policies::{PpoConfig, TrainSetup};
@@ -64,7 +65,11 @@ fn main() -> ExitCode {
         load,
         ..TreadmillParams::default()
     };
-    match train(setup, move |_: &Scene| Ok(Treadmill::new(params)), &opts) {
+    match train(
+        setup,
+        move |_: &CompiledScene| Ok(Treadmill::new(params)),
+        &opts,
+    ) {
         Ok(summary) => {
             println!(
                 "{}",

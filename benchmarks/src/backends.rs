@@ -105,9 +105,9 @@ impl fmt::Display for BackendKind {
     }
 }
 
-/// Builds the backend `$kind` for `$scene` (a `&Scene`) as `$b` and evaluates `$body` with it; the
-/// body is generic code over `PhysicsBackend`. Evaluates to `Result<_, BenchError>`; `$body` must
-/// itself be a `Result<_, BenchError>`.
+/// Builds the backend `$kind` for `$scene` (a `&CompiledScene`) as `$b` and evaluates `$body` with
+/// it; the body is generic code over `PhysicsBackend`. Evaluates to `Result<_, BenchError>`;
+/// `$body` must itself be a `Result<_, BenchError>`.
 #[macro_export]
 macro_rules! with_backend {
     ($kind:expr, $scene:expr, |$b:ident| $body:expr) => {{
@@ -142,9 +142,10 @@ macro_rules! with_backend {
 }
 
 /// Evaluates `$body` with `$factory` bound to a factory closure of the backend `$kind`,
-/// `move |scene: &Scene| -> Result<Backend, BackendError>`, for code that builds one backend per
-/// worker thread (training). Like [`with_backend!`], the body is generic code and must be a
-/// `Result<_, BenchError>`; a backend that is not compiled in gives [`BenchError::NotCompiled`].
+/// `move |scene: &CompiledScene| -> Result<Backend, BackendError>`, for code that builds one
+/// backend per worker thread (training). Like [`with_backend!`], the body is generic code and must
+/// be a `Result<_, BenchError>`; a backend that is not compiled in gives
+/// [`BenchError::NotCompiled`].
 ///
 /// [`BenchError::NotCompiled`]: crate::BenchError::NotCompiled
 #[macro_export]

@@ -96,20 +96,21 @@ fn missing_venv_is_a_clean_error_naming_the_setup_script() {
 fn rat_bench_hosts_pybullet_workers() {
     use rat_core::env::Env;
     use rat_core::rollout::rollout;
+    use rat_core::scene::CompiledScene;
     use rat_core::spec::{EnvSpec, Scene};
     use rat_policies::OpenLoopTrot;
     use rat_pybullet::{PyBulletBackend, PyBulletOptions, PyBulletWorker};
-    let scene = Scene::shipped("logs").unwrap();
     let mut spec = EnvSpec::shipped();
     spec.episode.max_rl_steps = 5;
+    let scene = CompiledScene::new(Scene::shipped("logs").unwrap(), spec).unwrap();
     let worker = PyBulletWorker::spawn(
         std::path::Path::new(env!("CARGO_BIN_EXE_rat-bench")),
         &scene,
         PyBulletOptions::default(),
     )
     .unwrap();
-    let mut a = Env::new(worker, &scene, &spec).unwrap();
-    let mut b = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene, &spec).unwrap();
+    let mut a = Env::new(worker, &scene);
+    let mut b = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene);
     let ra = rollout(&mut a, &mut OpenLoopTrot::default(), 0, None).unwrap();
     let rb = rollout(&mut b, &mut OpenLoopTrot::default(), 0, None).unwrap();
     assert_eq!(ra.trajectory, rb.trajectory);

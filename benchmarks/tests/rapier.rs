@@ -5,6 +5,7 @@
 use rat_bench::report::{markdown_table, trot_table};
 use rat_bench::run::{bench_step, rollout_report};
 use rat_bench::{BackendKind, BenchError, with_backend};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
 use rat_policies::OpenLoopTrot;
 
@@ -19,16 +20,12 @@ fn rapier_is_compiled_by_default() {
 
 #[test]
 fn rollout_report_runs_the_trot_on_rapier() -> Result<(), BenchError> {
-    let scene = Scene::shipped("flat")?;
+    let mut spec = EnvSpec::shipped();
+    spec.episode.max_rl_steps = 16;
+    let scene = CompiledScene::new(Scene::shipped("flat")?, spec)?;
     let mut p = OpenLoopTrot::default();
     let r = with_backend!(BackendKind::Rapier, &scene, |b| rollout_report(
-        b,
-        &scene,
-        &EnvSpec::shipped(),
-        &mut p,
-        "trot",
-        0,
-        16
+        b, &scene, &mut p, "trot", 0
     ))?;
     assert_eq!(r.backend, "rapier");
     assert_eq!(r.summary.rl_steps, 16);
@@ -39,13 +36,10 @@ fn rollout_report_runs_the_trot_on_rapier() -> Result<(), BenchError> {
 
 #[test]
 fn bench_step_reports_consistent_rates() -> Result<(), BenchError> {
-    let scene = Scene::shipped("flat")?;
-    let r = with_backend!(BackendKind::Rapier, &scene, |b| bench_step(
-        b,
-        &scene,
-        &EnvSpec::shipped(),
-        3000
-    ))?;
+    let mut spec = EnvSpec::shipped();
+    spec.episode.max_rl_steps = u32::MAX;
+    let scene = CompiledScene::new(Scene::shipped("flat")?, spec)?;
+    let r = with_backend!(BackendKind::Rapier, &scene, |b| bench_step(b, &scene, 3000))?;
     assert!(r.raw_steps_per_second > 0.0 && r.env_steps_per_second > 0.0);
     assert!((r.overhead_ratio - r.raw_steps_per_second / r.env_steps_per_second).abs() < 1e-9);
     assert!(r.physics_steps >= 3000 - 47 * 8);
@@ -148,12 +142,13 @@ fn trot_stats_are_the_statistics_of_seeded_noisy_rollouts() -> Result<(), BenchE
     spec.episode.init_noise = rat_core::spec::InitNoiseSpec::evaluation();
     let flat = &rows[0];
     assert_eq!((flat.terrain.as_str(), flat.episodes), ("flat", 3));
-    let scene = Scene::shipped("flat")?;
+    spec.episode.max_rl_steps = 16;
+    let scene = CompiledScene::new(Scene::shipped("flat")?, spec)?;
     let mut distances = vec![];
     for seed in 0..3 {
         let mut p = OpenLoopTrot::default();
         let r = with_backend!(BackendKind::Rapier, &scene, |b| rollout_report(
-            b, &scene, &spec, &mut p, "trot", seed, 16
+            b, &scene, &mut p, "trot", seed
         ))?;
         distances.push(r.summary.distance_m);
     }

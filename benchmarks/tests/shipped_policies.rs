@@ -9,6 +9,7 @@ use rat_bench::evaluate::{EvalConfig, EvalPolicy, evaluate};
 use rat_bench::run::rollout_report;
 use rat_bench::transfer::discover_policies;
 use rat_bench::{BackendKind, BenchError, with_backend};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::Scene;
 use rat_policies::PpoConfig;
 use rat_policies::checkpoint::PolicyFile;
@@ -153,29 +154,21 @@ fn flat_policies_of_the_other_engines_outwalk_the_trot_there() {
 /// open-loop trot falls at the first planks from the same start (checked here too).
 #[test]
 fn the_planks_policy_crosses_planks_on_seed_0() -> Result<(), BenchError> {
-    let scene = Scene::shipped("planks").unwrap();
     let file = PolicyFile::load(policies_dir().join("planks/policy.json")).unwrap();
+    let scene = CompiledScene::new(Scene::shipped("planks").unwrap(), file.env_spec.clone())?;
     let kind = BackendKind::parse_compiled("mujoco").unwrap();
     let mut policy = file.to_policy();
     let learned = with_backend!(kind, &scene, |b| rollout_report(
         b,
         &scene,
-        &file.env_spec,
         &mut policy,
         "planks",
-        0,
-        u64::from(file.env_spec.episode.max_rl_steps)
+        0
     ))?;
     assert!(learned.summary.passed, "{:?}", learned.summary.termination);
     let mut trot = rat_policies::OpenLoopTrot::default();
     let trot = with_backend!(kind, &scene, |b| rollout_report(
-        b,
-        &scene,
-        &file.env_spec,
-        &mut trot,
-        "trot",
-        0,
-        u64::from(file.env_spec.episode.max_rl_steps)
+        b, &scene, &mut trot, "trot", 0
     ))?;
     assert!(!trot.summary.passed);
     Ok(())

@@ -4,6 +4,7 @@
 use rat_bench::BenchError;
 use rat_bench::run::rollout_report;
 use rat_bench::train::{TrainOptions, TrainSummary, train};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{ActionSpace, EnvSpec, Scene};
 use rat_policies::checkpoint::{Checkpoint, PolicyFile};
 use rat_policies::error::{CheckpointError, TrainError};
@@ -281,17 +282,17 @@ fn a_trained_policy_file_rolls_out_deterministically() {
     let dir = tempfile::tempdir().unwrap();
     let s = run(setup(3, 1), &opts(dir.path(), 128)).unwrap();
     let file = PolicyFile::load(&s.files.policy).unwrap();
-    let scene = Scene::shipped("flat").unwrap();
+    let mut spec = file.env_spec.clone();
+    spec.episode.max_rl_steps = 200;
+    let scene = CompiledScene::new(Scene::shipped("flat").unwrap(), spec).unwrap();
     let report = |seed| {
         let mut p = file.to_policy();
         rollout_report(
             Treadmill::build(&scene).unwrap(),
             &scene,
-            &file.env_spec,
             &mut p,
             "policy.json",
             seed,
-            200,
         )
         .unwrap()
     };

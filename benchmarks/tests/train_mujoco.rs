@@ -6,6 +6,7 @@
 use rat_bench::run::rollout_report;
 use rat_bench::train::{TrainOptions, TrainSummary, train};
 use rat_bench::{BackendKind, BenchError, with_backend, with_backend_factory};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_policies::checkpoint::{Checkpoint, PolicyFile};
 use rat_policies::{PpoConfig, TrainSetup};
@@ -68,7 +69,9 @@ fn mujoco_training_resumes_bit_identically_and_its_policy_rolls_out() -> Result<
     );
 
     let file = PolicyFile::load(a.join("policy.json")).unwrap();
-    let scene = Scene::shipped("planks").unwrap();
+    let mut spec = file.env_spec.clone();
+    spec.episode.max_rl_steps = 40;
+    let scene = CompiledScene::new(Scene::shipped("planks").unwrap(), spec)?;
     let kind = BackendKind::parse_compiled("mujoco")?;
     let mut distances = vec![];
     for _ in 0..2 {
@@ -76,11 +79,9 @@ fn mujoco_training_resumes_bit_identically_and_its_policy_rolls_out() -> Result<
         let r = with_backend!(kind, &scene, |bk| rollout_report(
             bk,
             &scene,
-            &file.env_spec,
             &mut p,
             "policy.json",
-            0,
-            40
+            0
         ))?;
         // The barely trained policy may fall on the planks before the 40 RL steps.
         assert!(r.summary.rl_steps == 40 || r.summary.terminated);

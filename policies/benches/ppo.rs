@@ -14,6 +14,7 @@
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rat_core::nalgebra::DMatrix;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{ActionSpace, EnvSpec, Scene};
 use rat_policies::GaussianMlp;
 use rat_policies::adam::{Adam, clip_grad_norm};
@@ -289,7 +290,7 @@ fn collect(c: &mut Criterion) {
                 load,
                 ..TreadmillParams::default()
             };
-            let factory = Arc::new(move |_: &Scene| Ok(Treadmill::new(params)));
+            let factory = Arc::new(move |_: &CompiledScene| Ok(Treadmill::new(params)));
             let (mut pool, _) = EnvPool::start(
                 factory,
                 &Scene::shipped("flat").unwrap(),

@@ -22,7 +22,7 @@ use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
 use rat_core::error::BackendError;
 use rat_core::leg::{JointKind, Leg, NUM_JOINTS, joint_index};
 use rat_core::nalgebra::{UnitQuaternion, Vector3};
-use rat_core::spec::Scene;
+use rat_core::scene::CompiledScene;
 
 /// Segments of the tail chain of [`TreadmillParams::load`].
 pub const TAIL_SEGMENTS: usize = 19;
@@ -119,7 +119,7 @@ impl Treadmill {
     ///
     /// # Errors
     /// Never; the signature matches real backends'.
-    pub fn build(_scene: &Scene) -> Result<Treadmill, BackendError> {
+    pub fn build(_scene: &CompiledScene) -> Result<Treadmill, BackendError> {
         Ok(Treadmill::new(TreadmillParams::default()))
     }
 
@@ -164,7 +164,6 @@ impl PhysicsBackend for Treadmill {
     fn name(&self) -> &'static str {
         "treadmill"
     }
-
 
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
         let mut t = Treadmill::new(self.params);
@@ -241,15 +240,12 @@ impl PhysicsBackend for Treadmill {
 mod tests {
     use super::*;
     use rat_core::env::Env;
-    use rat_core::spec::EnvSpec;
 
     fn episode_return(a: [f64; 4]) -> f64 {
         let mut env = Env::new(
             Treadmill::new(TreadmillParams::default()),
-            &Scene::shipped("flat").unwrap(),
-            &EnvSpec::shipped(),
-        )
-        .unwrap();
+            &CompiledScene::shipped("flat").unwrap(),
+        );
         env.reset(0).unwrap();
         let mut total = 0.0;
         loop {

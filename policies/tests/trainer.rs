@@ -6,6 +6,7 @@ use rat_core::env::Env;
 use rat_core::error::{BackendError, EnvError};
 use rat_core::leg::NUM_JOINTS;
 use rat_core::rollout::rollout;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{ActionSpace, EnvSpec, Scene};
 use rat_policies::checkpoint::{Checkpoint, PolicyFile};
 use rat_policies::error::{CheckpointError, TrainError};
@@ -57,12 +58,8 @@ fn train(s: TrainSetup, updates: usize) -> Trainer<Treadmill> {
 fn deterministic_return(policy: &GaussianMlp, spec: &EnvSpec) -> f64 {
     let mut p = policy.clone();
     p.set_deterministic(true);
-    let mut env = Env::new(
-        Treadmill::new(TreadmillParams::default()),
-        &Scene::shipped("flat").unwrap(),
-        spec,
-    )
-    .unwrap();
+    let scene = CompiledScene::new(Scene::shipped("flat").unwrap(), spec.clone()).unwrap();
+    let mut env = Env::new(Treadmill::new(TreadmillParams::default()), &scene);
     rollout(&mut env, &mut p, 0, None).unwrap().episode_return
 }
 
@@ -312,7 +309,7 @@ fn mismatched_resumes_are_typed_errors() {
         "terrain"
     );
     assert_eq!(
-        field(Trainer::resume(ck, s, |_: &Scene| Ok(Renamed(
+        field(Trainer::resume(ck, s, |_: &CompiledScene| Ok(Renamed(
             Treadmill::new(TreadmillParams::default())
         )))),
         "backend"
@@ -395,13 +392,16 @@ fn failing_backends_are_typed_errors() {
         small_config(64),
         short_spec(ActionSpace::Hierarchical, 30),
     );
-    let r = Trainer::new(s.clone(), |_: &Scene| -> Result<Treadmill, BackendError> {
-        Err(BackendError::MissingDependency {
-            backend: "x".into(),
-            what: "libx".into(),
-            install: "apt-get install libx".into(),
-        })
-    });
+    let r = Trainer::new(
+        s.clone(),
+        |_: &CompiledScene| -> Result<Treadmill, BackendError> {
+            Err(BackendError::MissingDependency {
+                backend: "x".into(),
+                what: "libx".into(),
+                install: "apt-get install libx".into(),
+            })
+        },
+    );
     assert!(matches!(
         r,
         Err(TrainError::Backend {
@@ -412,7 +412,7 @@ fn failing_backends_are_typed_errors() {
     // Environment 1's engine fails after 1000 physics steps.
     let built = Arc::new(AtomicU64::new(0));
     let b2 = built.clone();
-    let mut t = Trainer::new(s.clone(), move |_: &Scene| {
+    let mut t = Trainer::new(s.clone(), move |_: &CompiledScene| {
         let k = b2.fetch_add(1, Ordering::SeqCst);
         Ok(Failing {
             inner: Treadmill::new(TreadmillParams::default()),
@@ -430,7 +430,7 @@ fn failing_backends_are_typed_errors() {
         other => panic!("{other:?}"),
     }
     // A worker that panics is reported, not propagated.
-    let mut t = Trainer::new(s, |_: &Scene| {
+    let mut t = Trainer::new(s, |_: &CompiledScene| {
         Ok(Failing {
             inner: Treadmill::new(TreadmillParams::default()),
             fail_after: 500,
@@ -454,9 +454,6 @@ impl PhysicsBackend for Renamed {
     type Snapshot = <Treadmill as PhysicsBackend>::Snapshot;
     fn name(&self) -> &'static str {
         "renamed"
-    }
-    fn timestep(&self) -> f64 {
-        self.0.timestep()
     }
     fn reset(&mut self, i: &InitialState) -> Result<(), BackendError> {
         self.0.reset(i)
@@ -490,9 +487,6 @@ impl PhysicsBackend for Failing {
     type Snapshot = <Treadmill as PhysicsBackend>::Snapshot;
     fn name(&self) -> &'static str {
         "treadmill"
-    }
-    fn timestep(&self) -> f64 {
-        self.inner.timestep()
     }
     fn reset(&mut self, i: &InitialState) -> Result<(), BackendError> {
         self.inner.reset(i)

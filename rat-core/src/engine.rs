@@ -662,7 +662,13 @@ mod tests {
         assert_eq!(r.available(), vec![EngineId::Custom("ice")]);
         let e = r.parse("mujoco").unwrap_err();
         assert!(
-            matches!(&e, RegistryError::NotCompiled { feature: "mujoco", .. }),
+            matches!(
+                &e,
+                RegistryError::NotCompiled {
+                    feature: "mujoco",
+                    ..
+                }
+            ),
             "{e}"
         );
         assert!(e.to_string().contains("--features mujoco"), "{e}");

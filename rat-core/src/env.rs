@@ -378,7 +378,9 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
         // Lowest foot point (capsule radius below the foot tip) on the terrain, plus 1 mm.
         let feet = self.scene.model().feet_in_trunk(&joints);
         let rot = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
-        let r = self.scene.model().bodies[self.scene.model().feet[0].body].geoms[self.scene.model().feet[0].geom].shape;
+        let r = self.scene.model().bodies[self.scene.model().feet[0].body].geoms
+            [self.scene.model().feet[0].geom]
+            .shape;
         let radius = match r {
             crate::model::GeomShape::Capsule { radius, .. } => radius,
             _ => 0.0,

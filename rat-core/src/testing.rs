@@ -26,9 +26,9 @@ use crate::env::Env;
 use crate::error::BackendError;
 use crate::leg::{JointKind, Leg, joint_index};
 use crate::scene::CompiledScene;
-use std::sync::Arc;
 use nalgebra::Vector3;
 use std::fmt;
+use std::sync::Arc;
 
 /// A failed conformance check.
 #[derive(Debug, Clone, PartialEq)]

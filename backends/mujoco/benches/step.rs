@@ -2,7 +2,8 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use rat_core::PhysicsBackend;
 use rat_core::env::Env;
-use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
+use rat_core::scene::CompiledScene;
+use rat_core::spec::TerrainSpec;
 use rat_mujoco::MujocoBackend;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -13,13 +14,8 @@ const WARMUP: usize = 500;
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("mujoco_step");
     for terrain in TerrainSpec::NAMES {
-        let scene = Scene::shipped(terrain).unwrap();
-        let mut env = Env::new(
-            MujocoBackend::new(&scene).unwrap(),
-            &scene,
-            &EnvSpec::shipped(),
-        )
-        .unwrap();
+        let scene = CompiledScene::shipped(terrain).unwrap();
+        let mut env = Env::new(MujocoBackend::new(&scene).unwrap(), &scene);
         env.reset(0).unwrap();
         let mapper = env.mapper().clone();
         // Trot for 1 s so that contacts are those of walking, then time single steps.
@@ -60,13 +56,8 @@ fn step(c: &mut Criterion) {
 /// The per-step costs the env adds around `mj_step` on the backend's side: reading the sensors
 /// and the divergence checks (`step` minus `raw_step`).
 fn overhead(c: &mut Criterion) {
-    let scene = Scene::shipped("flat").unwrap();
-    let mut env = Env::new(
-        MujocoBackend::new(&scene).unwrap(),
-        &scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap();
+    let scene = CompiledScene::shipped("flat").unwrap();
+    let mut env = Env::new(MujocoBackend::new(&scene).unwrap(), &scene);
     env.reset(0).unwrap();
     env.step(&[1.0; 4]).unwrap();
     let b = env.backend_mut();

@@ -10,6 +10,7 @@
 use rat_core::error::PolicyError;
 use rat_core::policy::Policy;
 use rat_core::rollout::rollout;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::ActionSpace;
 use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use rat_core::{Env, PhysicsBackend};
@@ -75,8 +76,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             spec.episode.init_noise.joint_rad = 0.01;
             let mut line = String::new();
             let (mut falls, mut passes, mut dsum) = (0, 0, 0.0);
+            let scene = CompiledScene::new(scene, spec)?;
             for seed in 0..seeds {
-                let mut env = Env::new(MujocoBackend::new(&scene)?, &scene, &spec)?;
+                let mut env = Env::new(MujocoBackend::new(&scene)?, &scene);
                 let s = rollout(
                     &mut env,
                     &mut Ramp {
@@ -101,7 +103,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
             continue;
         }
-        let mut env = Env::new(MujocoBackend::new(&scene)?, &scene, &spec)?;
+        let scene = CompiledScene::new(scene, spec)?;
+        let mut env = Env::new(MujocoBackend::new(&scene)?, &scene);
         env.set_tracing(true);
         let s = rollout(
             &mut env,

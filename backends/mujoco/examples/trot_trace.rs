@@ -2,6 +2,7 @@
 //! pitch and roll, joint errors, foot contacts. `-- [robot.toml] terrain [stride] [from_s] [to_s]`.
 use rat_core::Env;
 use rat_core::rollout::rollout;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use rat_mujoco::MujocoBackend;
 use rat_policies::OpenLoopTrot;
@@ -20,11 +21,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .get(3)
         .and_then(|s| s.parse().ok())
         .unwrap_or(f64::INFINITY);
-    let scene = Scene {
-        robot,
-        terrain: TerrainSpec::named(&terrain)?,
-    };
-    let mut env = Env::new(MujocoBackend::new(&scene)?, &scene, &EnvSpec::shipped())?;
+    let scene = CompiledScene::new(
+        Scene {
+            robot,
+            terrain: TerrainSpec::named(&terrain)?,
+        },
+        EnvSpec::shipped(),
+    )?;
+    let mut env = Env::new(MujocoBackend::new(&scene)?, &scene);
     env.set_tracing(true);
     rollout(&mut env, &mut OpenLoopTrot::default(), 0, None)?;
     for (k, x) in env.trace().unwrap_or_default().iter().enumerate() {

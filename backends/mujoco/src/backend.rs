@@ -324,7 +324,6 @@ impl PhysicsBackend for MujocoBackend {
         NAME
     }
 
-
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
         check_initial(initial)?;
         let (m, d) = self.ptrs();
@@ -469,7 +468,7 @@ mod tests {
     use super::*;
 
     fn backend() -> MujocoBackend {
-        MujocoBackend::new(&Scene::shipped("flat").unwrap()).unwrap()
+        MujocoBackend::new(&CompiledScene::shipped("flat").unwrap()).unwrap()
     }
 
     #[test]

@@ -408,7 +408,7 @@ pub fn mjcf(scene: &CompiledScene) -> Result<String, BackendError> {
         r#"    <light name="sun" pos="0 0 2" dir="0 0 -1" directional="true"/>"#
     );
     write_terrain(&mut out, scene.terrain())?;
-    write_body(&mut out, &model, 0, 2)?;
+    write_body(&mut out, model, 0, 2)?;
     let _ = writeln!(out, "  </worldbody>");
     let _ = writeln!(out, "  <actuator>");
     for j in &model.joints {
@@ -475,6 +475,8 @@ pub fn mjcf(scene: &CompiledScene) -> Result<String, BackendError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rat_core::error::SpecError;
+    use rat_core::spec::{EnvSpec, Scene};
 
     #[test]
     fn numbers_round_trip_exactly() {
@@ -508,14 +510,17 @@ mod tests {
 
     #[test]
     fn non_finite_values_are_build_errors() {
+        // The specs are validated once, when the scene is compiled: a bad value never reaches
+        // `mjcf`.
         let mut scene = Scene::shipped("planks").unwrap();
-        scene.terrain().obstacles[0].position_m[0] = f64::NAN;
-        let e = mjcf(&scene).unwrap_err();
-        assert!(matches!(e, BackendError::Build { .. }), "{e}");
+        scene.terrain.obstacles[0].position_m[0] = f64::NAN;
+        let e = CompiledScene::new(scene, EnvSpec::shipped()).unwrap_err();
+        assert!(matches!(e, SpecError::Invalid { .. }), "{e}");
         let mut scene = Scene::shipped("flat").unwrap();
         scene.robot.servo.torque_limit_nm = -1.0;
-        match mjcf(&scene).unwrap_err() {
-            BackendError::Build { message, .. } => {
+        match CompiledScene::new(scene, EnvSpec::shipped()).unwrap_err() {
+            e @ SpecError::Invalid { .. } => {
+                let message = e.to_string();
                 assert!(message.contains("torque_limit"), "{message}")
             }
             e => panic!("{e}"),
@@ -525,7 +530,7 @@ mod tests {
     #[test]
     fn every_shipped_scene_compiles_to_text_with_all_parts() {
         for t in rat_core::spec::TerrainSpec::NAMES {
-            let scene = Scene::shipped(t).unwrap();
+            let scene = CompiledScene::shipped(t).unwrap();
             let xml = mjcf(&scene).unwrap();
             assert_eq!(xml.matches("<position ").count(), 8);
             assert_eq!(xml.matches("<touch ").count(), 4);

@@ -48,7 +48,7 @@ pub(crate) struct Layout {
 ///
 /// ```
 /// use std::sync::Arc;
-/// let scene = rat_core::spec::Scene::shipped("logs").unwrap();
+/// let scene = rat_core::scene::CompiledScene::shipped("logs").unwrap();
 /// let model = Arc::new(rat_mujoco::MujocoModel::new(&scene).unwrap());
 /// let envs: Vec<_> = (0..4).map(|_| rat_mujoco::MujocoBackend::from_model(model.clone()).unwrap()).collect();
 /// assert_eq!(envs.len(), 4);

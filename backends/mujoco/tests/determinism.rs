@@ -2,21 +2,27 @@
 //! threads.
 use rat_core::Env;
 use rat_core::rollout::{RolloutSummary, rollout};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_mujoco::{MujocoBackend, MujocoModel};
 use rat_policies::OpenLoopTrot;
 use std::sync::Arc;
 
-fn run(
-    model: Arc<MujocoModel>,
-    scene: &Scene,
-    seed: u64,
-    rl_steps: u64,
-) -> (RolloutSummary, Vec<rat_core::env::TraceSample>) {
+/// The shipped scene on `terrain` with some initial-state noise, so that the seed matters.
+fn noisy(terrain: &str) -> CompiledScene {
     let mut spec = EnvSpec::shipped();
     spec.episode.init_noise.position_xy_m = 0.005;
     spec.episode.init_noise.joint_rad = 0.02;
-    let mut env = Env::new(MujocoBackend::from_model(model).unwrap(), scene, &spec).unwrap();
+    CompiledScene::new(Scene::shipped(terrain).unwrap(), spec).unwrap()
+}
+
+fn run(
+    model: Arc<MujocoModel>,
+    scene: &CompiledScene,
+    seed: u64,
+    rl_steps: u64,
+) -> (RolloutSummary, Vec<rat_core::env::TraceSample>) {
+    let mut env = Env::new(MujocoBackend::from_model(model).unwrap(), scene);
     env.set_tracing(true);
     let s = rollout(&mut env, &mut OpenLoopTrot::default(), seed, Some(rl_steps)).unwrap();
     (s, env.trace().unwrap().to_vec())
@@ -40,7 +46,7 @@ fn assert_identical(
 
 #[test]
 fn same_seed_twice_is_bit_identical() {
-    let scene = Scene::shipped("planks").unwrap();
+    let scene = noisy("planks");
     let a = run(Arc::new(MujocoModel::new(&scene).unwrap()), &scene, 11, 40);
     let b = run(Arc::new(MujocoModel::new(&scene).unwrap()), &scene, 11, 40);
     assert_identical(&a, &b);
@@ -56,7 +62,7 @@ fn same_seed_twice_is_bit_identical() {
 
 #[test]
 fn two_threads_sharing_one_model_are_bit_identical() {
-    let scene = Scene::shipped("logs").unwrap();
+    let scene = noisy("logs");
     let model = Arc::new(MujocoModel::new(&scene).unwrap());
     let threads: Vec<_> = (0..2)
         .map(|_| {

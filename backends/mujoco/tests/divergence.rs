@@ -1,17 +1,13 @@
 //! Real divergences end in typed errors; the process survives and the backend is usable again.
 use rat_core::env::Termination;
 use rat_core::error::{BackendError, DivergenceReason};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_core::{Env, PhysicsBackend};
 use rat_mujoco::MujocoBackend;
 
-fn standing(scene: &Scene) -> Env<MujocoBackend> {
-    let mut env = Env::new(
-        MujocoBackend::new(scene).unwrap(),
-        scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap();
+fn standing(scene: &CompiledScene) -> Env<MujocoBackend> {
+    let mut env = Env::new(MujocoBackend::new(scene).unwrap(), scene);
     let init = env.initial_state(0);
     env.backend_mut().reset(&init).unwrap();
     env.backend_mut().set_joint_targets(&init.joint_targets);
@@ -20,7 +16,7 @@ fn standing(scene: &Scene) -> Env<MujocoBackend> {
 
 #[test]
 fn nan_in_qvel_is_a_divergence_then_the_backend_recovers() {
-    let scene = Scene::shipped("flat").unwrap();
+    let scene = CompiledScene::shipped("flat").unwrap();
     let mut env = standing(&scene);
     let b = env.backend_mut();
     for _ in 0..50 {
@@ -62,12 +58,8 @@ fn absurd_gains_diverge_with_a_reason_and_end_the_episode() {
     scene.robot.servo.armature_kgm2 = 0.0;
     scene.robot.servo.kd_nms_per_rad = 0.0;
     scene.robot.servo.joint_damping_nms_per_rad = 0.0;
-    let mut env = Env::new(
-        MujocoBackend::new(&scene).unwrap(),
-        &scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap();
+    let scene = CompiledScene::new(scene, EnvSpec::shipped()).unwrap();
+    let mut env = Env::new(MujocoBackend::new(&scene).unwrap(), &scene);
     // The settling phase already diverges: reset reports it as a backend error.
     match env.reset(0).unwrap_err() {
         rat_core::EnvError::Backend(BackendError::Diverged {
@@ -88,7 +80,8 @@ fn absurd_gains_diverge_with_a_reason_and_end_the_episode() {
     // Driven step by step through the env, a divergence ends the episode with its reason.
     let mut spec = EnvSpec::shipped();
     spec.episode.settle_steps = 0;
-    let mut env = Env::new(MujocoBackend::new(&scene).unwrap(), &scene, &spec).unwrap();
+    let scene = scene.with_env(spec).unwrap();
+    let mut env = Env::new(MujocoBackend::new(&scene).unwrap(), &scene);
     env.reset(0).unwrap();
     let mut ended = None;
     for _ in 0..20 {
@@ -106,8 +99,8 @@ fn absurd_gains_diverge_with_a_reason_and_end_the_episode() {
 
 #[test]
 fn snapshots_do_not_cross_models() {
-    let mut a = MujocoBackend::new(&Scene::shipped("flat").unwrap()).unwrap();
-    let mut b = MujocoBackend::new(&Scene::shipped("planks").unwrap()).unwrap();
+    let mut a = MujocoBackend::new(&CompiledScene::shipped("flat").unwrap()).unwrap();
+    let mut b = MujocoBackend::new(&CompiledScene::shipped("planks").unwrap()).unwrap();
     let s = a.snapshot().unwrap();
     assert!(matches!(b.restore(&s), Err(BackendError::Snapshot { .. })));
     a.restore(&s).unwrap();

@@ -1,7 +1,8 @@
 //! The generated MJCF: checked-in files, MuJoCo's own loader, conventions, sensors.
 use rat_core::PhysicsBackend;
 use rat_core::nalgebra::{UnitQuaternion, Vector3};
-use rat_core::spec::{Obstacle, Scene, TerrainShape};
+use rat_core::scene::CompiledScene;
+use rat_core::spec::{EnvSpec, Obstacle, Scene, TerrainShape};
 use rat_mujoco::{MujocoBackend, MujocoModel, export};
 
 #[test]
@@ -100,9 +101,10 @@ fn terrain_euler_angles_follow_the_spec_convention() {
             friction: None,
         });
     }
+    let scene = CompiledScene::new(scene, EnvSpec::shipped()).unwrap();
     let model = MujocoModel::new(&scene).unwrap();
     let mj = model.mj();
-    for o in &scene.terrain.obstacles {
+    for o in &scene.terrain().obstacles {
         let id = mj
             .name_to_id(mujoco_rs_obj_geom(), &rat_mujoco::names::obstacle(&o.name))
             .unwrap();
@@ -128,7 +130,7 @@ fn mujoco_rs_obj_geom() -> rat_mujoco::mujoco_rs::prelude::MjtObjBase {
 /// Masses and inertias reach MuJoCo unchanged.
 #[test]
 fn bodies_carry_the_compiled_masses() {
-    let model = MujocoModel::new(&Scene::shipped("flat").unwrap()).unwrap();
+    let model = MujocoModel::new(&CompiledScene::shipped("flat").unwrap()).unwrap();
     let mj = model.mj();
     let robot = model.robot();
     let total: f64 = mj.body_mass().iter().sum();
@@ -163,9 +165,9 @@ fn sensors_agree_with_the_mjcf_sensors_after_forward() {
     for imu in [[0.0, 0.0, 0.0], [0.02, -0.005, 0.01]] {
         let mut scene = Scene::shipped("logs").unwrap();
         scene.robot.trunk.imu_position_m = imu;
+        let scene = CompiledScene::new(scene, EnvSpec::shipped()).unwrap();
         let backend = MujocoBackend::new(&scene).unwrap();
-        let mut env =
-            rat_core::Env::new(backend, &scene, &rat_core::spec::EnvSpec::shipped()).unwrap();
+        let mut env = rat_core::Env::new(backend, &scene);
         env.reset(0).unwrap();
         let mut checked = 0;
         for _ in 0..12 {

@@ -11,18 +11,13 @@
 //! `SEEDS=12`). These tests pin the unperturbed start the CLI reports.
 use rat_core::Env;
 use rat_core::rollout::{RolloutSummary, rollout};
-use rat_core::spec::{EnvSpec, Scene};
+use rat_core::scene::CompiledScene;
 use rat_mujoco::MujocoBackend;
 use rat_policies::OpenLoopTrot;
 
 fn trot(terrain: &str) -> RolloutSummary {
-    let scene = Scene::shipped(terrain).unwrap();
-    let mut env = Env::new(
-        MujocoBackend::new(&scene).unwrap(),
-        &scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap();
+    let scene = CompiledScene::shipped(terrain).unwrap();
+    let mut env = Env::new(MujocoBackend::new(&scene).unwrap(), &scene);
     let s = rollout(&mut env, &mut OpenLoopTrot::default(), 0, None).unwrap();
     eprintln!(
         "{terrain}: {:.3} m, {:.4} m/s, passed {}, terminated {} ({:?})",

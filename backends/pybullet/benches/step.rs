@@ -15,7 +15,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
-use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
+use rat_core::scene::CompiledScene;
+use rat_core::spec::TerrainSpec;
 use rat_pybullet::{PyBulletBackend, PyBulletOptions, PyBulletSnapshot, ServoMode};
 use std::ffi::CString;
 use std::time::Duration;
@@ -28,7 +29,7 @@ fn thread_cpu() -> Duration {
 
 /// A settled standing robot on `terrain` and a snapshot of that state.
 fn standing(terrain: &str, servo: ServoMode) -> (Env<PyBulletBackend>, PyBulletSnapshot) {
-    let scene = Scene::shipped(terrain).unwrap();
+    let scene = CompiledScene::shipped(terrain).unwrap();
     let options = PyBulletOptions {
         servo,
         ..Default::default()
@@ -36,9 +37,7 @@ fn standing(terrain: &str, servo: ServoMode) -> (Env<PyBulletBackend>, PyBulletS
     let mut env = Env::new(
         PyBulletBackend::with_options(&scene, options).unwrap(),
         &scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap();
+    );
     env.reset(0).unwrap();
     let snap = env.backend_mut().snapshot().unwrap();
     (env, snap)

@@ -22,7 +22,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
-use rat_core::spec::{EnvSpec, Scene};
+use rat_core::scene::CompiledScene;
 use rat_pybullet::PyBulletBackend;
 use std::ffi::CString;
 use std::time::Duration;
@@ -34,7 +34,7 @@ fn thread_cpu() -> Duration {
 }
 
 fn standing(terrain: &str, iterations: u32) -> Env<PyBulletBackend> {
-    let scene = Scene::shipped(terrain).unwrap();
+    let scene = CompiledScene::shipped(terrain).unwrap();
     // ImplicitPd: Rust sends exactly the call the Python loop sends (Emulated adds ~0.1 µs of
     // arithmetic and two 8-tuples per step).
     let options = rat_pybullet::PyBulletOptions {
@@ -45,9 +45,7 @@ fn standing(terrain: &str, iterations: u32) -> Env<PyBulletBackend> {
     let mut env = Env::new(
         PyBulletBackend::with_options(&scene, options).unwrap(),
         &scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap();
+    );
     env.reset(0).unwrap();
     env
 }

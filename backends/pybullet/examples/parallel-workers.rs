@@ -9,14 +9,20 @@
 //! physics steps per wall-clock second and per CPU core used.
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_pybullet::{PyBulletBackend, PyBulletWorker};
 use std::time::Instant;
 
-fn trot<B: PhysicsBackend>(backend: B, scene: &Scene, clusters: u64) -> u64 {
+/// The shipped robot on flat ground with episodes that never truncate.
+fn endless_flat() -> CompiledScene {
     let mut spec = EnvSpec::shipped();
     spec.episode.max_rl_steps = u32::MAX;
-    let mut env = Env::new(backend, scene, &spec).unwrap();
+    CompiledScene::new(Scene::shipped("flat").unwrap(), spec).unwrap()
+}
+
+fn trot<B: PhysicsBackend>(backend: B, scene: &CompiledScene, clusters: u64) -> u64 {
+    let mut env = Env::new(backend, scene);
     env.reset(0).unwrap();
     let mut steps = 0;
     for _ in 0..clusters {
@@ -38,7 +44,7 @@ fn main() {
         .nth(2)
         .and_then(|s| s.parse().ok())
         .unwrap_or(2);
-    let scene = Scene::shipped("flat").unwrap();
+    let scene = endless_flat();
     let clusters = (steps / 47).max(1);
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())

@@ -27,6 +27,7 @@ use rat_core::leg::{JointKind, Leg, NUM_JOINTS, joint_index};
 use rat_core::mapping::ActionMapper;
 use rat_core::model::RobotModel;
 use rat_core::nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use rat_pybullet::{PyBulletBackend, PyBulletOptions, ServoMode, python};
 
@@ -138,7 +139,7 @@ fn scenario_setup(scenario: &str, init: &InitialState) -> (InitialState, usize) 
 }
 
 fn run_pybullet(
-    scene: &Scene,
+    scene: &CompiledScene,
     mode: ServoMode,
     scenario: &str,
 ) -> Result<Run, Box<dyn std::error::Error>> {
@@ -149,7 +150,7 @@ fn run_pybullet(
             ..Default::default()
         },
     )?;
-    let mut env = Env::new(backend, scene, &EnvSpec::shipped())?;
+    let mut env = Env::new(backend, scene);
     let init = env.initial_state(0);
     let mapper = env.mapper().clone();
     let (start, n) = scenario_setup(scenario, &init);
@@ -169,7 +170,7 @@ fn run_pybullet(
     Ok(run)
 }
 
-fn run_mujoco(py: Python<'_>, mjcf: &str, scene: &Scene, scenario: &str) -> PyResult<Run> {
+fn run_mujoco(py: Python<'_>, mjcf: &str, scene: &CompiledScene, scenario: &str) -> PyResult<Run> {
     let mj = py.import("mujoco")?;
     let model = mj
         .getattr("MjModel")?
@@ -180,8 +181,7 @@ fn run_mujoco(py: Python<'_>, mjcf: &str, scene: &Scene, scenario: &str) -> PyRe
     // Mapping and initial state from the same env code (built over a throwaway backend).
     let backend = PyBulletBackend::new(scene)
         .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
-    let env = Env::new(backend, scene, &EnvSpec::shipped())
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let env = Env::new(backend, scene);
     let init = env.initial_state(0);
     let mapper = env.mapper().clone();
     let (start, n) = scenario_setup(scenario, &init);
@@ -254,6 +254,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         scene.robot = RobotSpec::load(path)?;
     }
     let model = RobotModel::compile(&scene.robot)?;
+    let scene = CompiledScene::new(scene, EnvSpec::shipped())?;
     let only: Vec<String> = std::env::var("SCENARIOS")
         .map(|s| s.split(',').map(str::to_string).collect())
         .unwrap_or_default();
@@ -281,7 +282,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "flat-trot" => format!(
                     "distance {:.3} m | {}",
                     run.x.last().copied().unwrap_or(0.0) - run.x[499],
-                    gait_figures(run, &model, &scene.terrain, 500)
+                    gait_figures(run, &model, scene.terrain(), 500)
                 ),
                 _ => String::new(),
             }

@@ -12,6 +12,7 @@
 //! wall time.
 use rat_core::env::Env;
 use rat_core::rollout::rollout;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use rat_policies::OpenLoopTrot;
 use rat_pybullet::{ContactCompliance, PyBulletBackend, PyBulletOptions, ServoMode};
@@ -55,15 +56,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "| terrain | distance (m) | mean speed (m/s) | lateral y (m) | passed | ended | foot duty % | wall (s) |\n|---|---:|---:|---:|---|---|---|---:|"
     );
     for name in &terrains {
-        let scene = Scene {
-            robot: robot.clone(),
-            terrain: TerrainSpec::named(name)?,
-        };
-        let mut env = Env::new(
-            PyBulletBackend::with_options(&scene, options)?,
-            &scene,
-            &EnvSpec::shipped(),
+        let scene = CompiledScene::new(
+            Scene {
+                robot: robot.clone(),
+                terrain: TerrainSpec::named(name)?,
+            },
+            EnvSpec::shipped(),
         )?;
+        let mut env = Env::new(PyBulletBackend::with_options(&scene, options)?, &scene);
         env.set_tracing(true);
         let t0 = std::time::Instant::now();
         let s = rollout(&mut env, &mut OpenLoopTrot::default(), 0, None)?;

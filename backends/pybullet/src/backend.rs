@@ -798,7 +798,6 @@ impl PhysicsBackend for PyBulletBackend {
         BACKEND
     }
 
-
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
         check_finite("initial body position", initial.body_position_m.as_slice())?;
         check_finite(

@@ -724,7 +724,6 @@ impl PhysicsBackend for PyBulletWorker {
         BACKEND
     }
 
-
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
         self.begin();
         let p = initial.body_position_m;

@@ -1,6 +1,7 @@
 //! Bit-identical rollouts: the same seed twice, in fresh backends and in one backend reset twice.
 use rat_core::env::Env;
 use rat_core::rollout::{RolloutSummary, rollout};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_policies::OpenLoopTrot;
 use rat_pybullet::PyBulletBackend;
@@ -9,6 +10,11 @@ fn spec(rl_steps: u32) -> EnvSpec {
     let mut s = EnvSpec::shipped();
     s.episode.max_rl_steps = rl_steps;
     s
+}
+
+/// The shipped robot on `terrain` with episodes of `rl_steps`.
+fn scene(terrain: &str, rl_steps: u32) -> CompiledScene {
+    CompiledScene::new(Scene::shipped(terrain).unwrap(), spec(rl_steps)).unwrap()
 }
 
 fn bits(s: &RolloutSummary) -> Vec<u64> {
@@ -25,9 +31,9 @@ fn bits(s: &RolloutSummary) -> Vec<u64> {
 
 #[test]
 fn same_seed_gives_bit_identical_rollouts() {
-    let scene = Scene::shipped("logs").unwrap();
+    let scene = scene("logs", 30);
     let run = || {
-        let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene, &spec(30)).unwrap();
+        let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene);
         rollout(&mut env, &mut OpenLoopTrot::default(), 7, None).unwrap()
     };
     let (a, b) = (run(), run());
@@ -42,8 +48,8 @@ fn same_seed_gives_bit_identical_rollouts() {
 
 #[test]
 fn reset_returns_to_the_fresh_state_exactly() {
-    let scene = Scene::shipped("planks").unwrap();
-    let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene, &spec(20)).unwrap();
+    let scene = scene("planks", 20);
+    let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene);
     let first = rollout(&mut env, &mut OpenLoopTrot::default(), 3, None).unwrap();
     // A different episode in between leaves contacts and warm-start data behind...
     rollout(&mut env, &mut OpenLoopTrot::new(0.5), 4, None).unwrap();
@@ -55,12 +61,12 @@ fn reset_returns_to_the_fresh_state_exactly() {
 #[test]
 fn standing_on_the_start_then_resetting_equals_a_fresh_backend() {
     use rat_core::backend::PhysicsBackend;
-    let scene = Scene::shipped("flat").unwrap();
+    let scene = scene("flat", 15);
     let fresh = {
-        let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene, &spec(15)).unwrap();
+        let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene);
         rollout(&mut env, &mut OpenLoopTrot::default(), 0, None).unwrap()
     };
-    let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene, &spec(15)).unwrap();
+    let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene);
     // Stand exactly where the episode starts: the contact manifolds stay valid across a reset
     // unless the backend drops them.
     let init = env.initial_state(0);

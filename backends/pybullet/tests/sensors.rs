@@ -3,18 +3,13 @@
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
 use rat_core::nalgebra::Vector3;
-use rat_core::spec::{EnvSpec, Scene};
+use rat_core::scene::CompiledScene;
 use rat_pybullet::PyBulletBackend;
 
 #[test]
 fn imu_velocity_and_gyro_match_the_pose_derivatives() {
-    let scene = Scene::shipped("logs").unwrap();
-    let mut env = Env::new(
-        PyBulletBackend::new(&scene).unwrap(),
-        &scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap();
+    let scene = CompiledScene::shipped("logs").unwrap();
+    let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene);
     let init = env.initial_state(0);
     let mapper = env.mapper().clone();
     let dt = env.backend().timestep();
@@ -52,13 +47,8 @@ fn imu_velocity_and_gyro_match_the_pose_derivatives() {
 
 #[test]
 fn feet_report_contact_standing_and_none_in_the_air() {
-    let scene = Scene::shipped("flat").unwrap();
-    let mut env = Env::new(
-        PyBulletBackend::new(&scene).unwrap(),
-        &scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap();
+    let scene = CompiledScene::shipped("flat").unwrap();
+    let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene);
     let mut init = env.initial_state(0);
     let b = env.backend_mut();
     b.reset(&init).unwrap();

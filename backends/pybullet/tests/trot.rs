@@ -3,7 +3,8 @@
 //! per terrain (threads own the workers, so the rollouts use every core).
 use rat_core::env::Env;
 use rat_core::rollout::{RolloutSummary, rollout};
-use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
+use rat_core::scene::CompiledScene;
+use rat_core::spec::TerrainSpec;
 use rat_policies::OpenLoopTrot;
 use rat_pybullet::PyBulletWorker;
 
@@ -13,13 +14,8 @@ fn trot_everywhere() -> Vec<(String, RolloutSummary)> {
             .iter()
             .map(|name| {
                 s.spawn(move || {
-                    let scene = Scene::shipped(name).unwrap();
-                    let mut env = Env::new(
-                        PyBulletWorker::new(&scene).unwrap(),
-                        &scene,
-                        &EnvSpec::shipped(),
-                    )
-                    .unwrap();
+                    let scene = CompiledScene::shipped(name).unwrap();
+                    let mut env = Env::new(PyBulletWorker::new(&scene).unwrap(), &scene);
                     (
                         name.to_string(),
                         rollout(&mut env, &mut OpenLoopTrot::default(), 0, None).unwrap(),

@@ -1,6 +1,7 @@
 //! The checked-in URDF is what the spec generates, and pybullet loads it as the model says.
 use rat_core::model::RobotModel;
-use rat_core::spec::{RobotSpec, Scene};
+use rat_core::scene::CompiledScene;
+use rat_core::spec::RobotSpec;
 use rat_pybullet::PyBulletBackend;
 use rat_pybullet::urdf::{GENERATED_URDF_PATH, principal_frame, robot_urdf};
 
@@ -31,7 +32,7 @@ fn checked_in_urdf_matches_the_spec() {
 #[test]
 fn pybullet_loads_the_model_masses_and_inertias() {
     let m = model();
-    let b = PyBulletBackend::new(&Scene::shipped("flat").unwrap()).unwrap();
+    let b = PyBulletBackend::new(&CompiledScene::shipped("flat").unwrap()).unwrap();
     let robot = b.robot_body();
     let loaded: Vec<(String, f64, [f64; 3])> = b
         .with_pybullet(|_py, p, cid| {

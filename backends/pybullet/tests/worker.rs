@@ -4,17 +4,22 @@ use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
 use rat_core::error::BackendError;
 use rat_core::rollout::rollout;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Friction, Scene};
 use rat_policies::OpenLoopTrot;
 use rat_pybullet::{PyBulletBackend, PyBulletOptions, PyBulletWorker};
 use std::path::Path;
 
-rat_core::conformance_tests!(|scene: &Scene| PyBulletWorker::new(scene));
+rat_core::conformance_tests!(rat_pybullet::PyBulletEngine {
+    placement: rat_pybullet::Placement::Worker,
+    ..Default::default()
+});
 
-fn trajectory<B: PhysicsBackend>(backend: B, scene: &Scene, rl_steps: u32) -> Vec<u64> {
+fn trajectory<B: PhysicsBackend>(backend: B, scene: &CompiledScene, rl_steps: u32) -> Vec<u64> {
     let mut spec = EnvSpec::shipped();
     spec.episode.max_rl_steps = rl_steps;
-    let mut env = Env::new(backend, scene, &spec).unwrap();
+    let scene = scene.with_env(spec).unwrap();
+    let mut env = Env::new(backend, &scene);
     let s = rollout(&mut env, &mut OpenLoopTrot::default(), 0, None).unwrap();
     s.trajectory
         .iter()
@@ -25,7 +30,7 @@ fn trajectory<B: PhysicsBackend>(backend: B, scene: &Scene, rl_steps: u32) -> Ve
 
 #[test]
 fn worker_and_in_process_give_the_same_trajectory() {
-    let scene = Scene::shipped("stairs").unwrap();
+    let scene = CompiledScene::shipped("stairs").unwrap();
     let a = trajectory(PyBulletBackend::new(&scene).unwrap(), &scene, 25);
     let b = trajectory(PyBulletWorker::new(&scene).unwrap(), &scene, 25);
     assert_eq!(a, b);
@@ -40,7 +45,7 @@ fn the_test_finds_the_crates_worker_binary() {
 
 #[test]
 fn two_workers_are_two_processes_and_step_concurrently() {
-    let scene = Scene::shipped("flat").unwrap();
+    let scene = CompiledScene::shipped("flat").unwrap();
     let reference = trajectory(PyBulletWorker::new(&scene).unwrap(), &scene, 10);
     let (pids, results): (Vec<u32>, Vec<Vec<u64>>) = std::thread::scope(|s| {
         let handles: Vec<_> = (0..2)
@@ -66,6 +71,7 @@ fn worker_errors_come_back_typed() {
     // Obstacles slipperier and grippier than the feet: Bullet's product rule cannot give the max rule.
     scene.terrain.obstacles[0].friction = Some(Friction::sliding(0.2));
     scene.terrain.obstacles[1].friction = Some(Friction::sliding(3.0));
+    let scene = CompiledScene::new(scene, EnvSpec::shipped()).unwrap();
     let e = PyBulletWorker::new(&scene).unwrap_err();
     assert!(matches!(e, BackendError::Build { .. }), "{e}");
     let e = PyBulletBackend::new(&scene).unwrap_err();
@@ -75,7 +81,7 @@ fn worker_errors_come_back_typed() {
         ..Default::default()
     };
     assert!(matches!(
-        PyBulletWorker::with_options(&Scene::shipped("flat").unwrap(), bad),
+        PyBulletWorker::with_options(&CompiledScene::shipped("flat").unwrap(), bad),
         Err(BackendError::Build { .. })
     ));
 }
@@ -84,7 +90,7 @@ fn worker_errors_come_back_typed() {
 fn a_missing_worker_executable_is_a_typed_error() {
     let e = PyBulletWorker::spawn(
         Path::new("/nonexistent/rat-pybullet-worker"),
-        &Scene::shipped("flat").unwrap(),
+        &CompiledScene::shipped("flat").unwrap(),
         PyBulletOptions::default(),
     )
     .unwrap_err();
@@ -93,7 +99,7 @@ fn a_missing_worker_executable_is_a_typed_error() {
 
 #[test]
 fn snapshots_of_another_backend_are_rejected() {
-    let scene = Scene::shipped("flat").unwrap();
+    let scene = CompiledScene::shipped("flat").unwrap();
     let mut a = PyBulletWorker::new(&scene).unwrap();
     let mut b = PyBulletWorker::new(&scene).unwrap();
     let s = a.snapshot().unwrap();

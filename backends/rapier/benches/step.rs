@@ -7,7 +7,8 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
-use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
+use rat_core::scene::CompiledScene;
+use rat_core::spec::TerrainSpec;
 use rat_rapier::RapierBackend;
 use std::hint::black_box;
 
@@ -18,9 +19,9 @@ const REWIND: usize = 3000;
 /// A backend that has settled in the standing pose, its snapshot, and one gait cycle of trot
 /// targets.
 fn walking(terrain: &str) -> (RapierBackend, rat_rapier::RapierSnapshot, Vec<[f64; 8]>) {
-    let scene = Scene::shipped(terrain).expect("shipped terrain");
-    let spec = EnvSpec::shipped();
-    let env = Env::new(RapierBackend::new(&scene).expect("backend"), &scene, &spec).expect("env");
+    let scene = CompiledScene::shipped(terrain).expect("shipped terrain");
+    let spec = scene.env().clone();
+    let env = Env::new(RapierBackend::new(&scene).expect("backend"), &scene);
     let init = env.initial_state(0);
     let mapper = env.mapper().clone();
     let cycle = u64::from(env.cluster().steps_per_cycle());

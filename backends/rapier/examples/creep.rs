@@ -9,7 +9,7 @@ use rat_core::backend::{InitialState, PhysicsBackend};
 use rat_core::env::Env;
 use rat_core::model::GeomShape;
 use rat_core::nalgebra::{UnitQuaternion, Vector3};
-use rat_core::spec::{EnvSpec, Scene};
+use rat_core::scene::CompiledScene;
 use rat_rapier::{RapierBackend, RapierSettings};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -24,12 +24,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             other => return Err(format!("unknown argument {other}").into()),
         }
     }
-    let scene = Scene::shipped("uphill")?;
-    let env = Env::new(
-        RapierBackend::with_settings(&scene, s)?,
-        &scene,
-        &EnvSpec::shipped(),
-    )?;
+    let scene = CompiledScene::shipped("uphill")?;
+    let env = Env::new(RapierBackend::with_settings(&scene, s)?, &scene);
     let stand = env.initial_state(0).joint_targets;
     let model = env.model().clone();
     let terrain = env.terrain().clone();

@@ -10,6 +10,7 @@
 #![allow(clippy::unnecessary_cast)]
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use rat_rapier::rapier::math::Vector;
 use rat_rapier::{RapierBackend, RapierSettings, ServoLaw};
@@ -54,11 +55,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             t => terrain = t.to_string(),
         }
     }
-    let scene = Scene {
-        robot,
-        terrain: TerrainSpec::named(&terrain)?,
-    };
-    let env = Env::new(RapierBackend::with_settings(&scene, s)?, &scene, &spec)?;
+    let scene = CompiledScene::new(
+        Scene {
+            robot,
+            terrain: TerrainSpec::named(&terrain)?,
+        },
+        spec.clone(),
+    )?;
+    let env = Env::new(RapierBackend::with_settings(&scene, s)?, &scene);
     let init = env.initial_state(0);
     let mapper = env.mapper().clone();
     let cycle = u64::from(env.cluster().steps_per_cycle());

@@ -7,6 +7,7 @@
 //! ```
 use rat_core::env::Env;
 use rat_core::rollout::rollout;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use rat_policies::OpenLoopTrot;
 use rat_rapier::{RapierBackend, RapierSettings, ServoLaw};
@@ -43,13 +44,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("| terrain | distance min / median / max (m) | passed | fell |");
     println!("|---|---|---:|---:|");
     for t in TerrainSpec::NAMES {
-        let scene = Scene {
-            robot: robot.clone(),
-            terrain: TerrainSpec::named(t)?,
-        };
+        let scene = CompiledScene::new(
+            Scene {
+                robot: robot.clone(),
+                terrain: TerrainSpec::named(t)?,
+            },
+            spec.clone(),
+        )?;
         let run = |seed: u64| -> Result<(f64, bool, bool), String> {
             let b = RapierBackend::with_settings(&scene, s).map_err(|e| e.to_string())?;
-            let mut env = Env::new(b, &scene, &spec).map_err(|e| e.to_string())?;
+            let mut env = Env::new(b, &scene);
             let r = rollout(&mut env, &mut OpenLoopTrot::default(), seed, None)
                 .map_err(|e| e.to_string())?;
             Ok((r.distance_m, r.passed, r.terminated))

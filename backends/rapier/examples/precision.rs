@@ -13,7 +13,8 @@ use rat_core::env::Env;
 use rat_core::leg::{JointKind, Leg, joint_index};
 use rat_core::nalgebra::{UnitQuaternion, Vector3};
 use rat_core::rollout::rollout;
-use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
+use rat_core::scene::CompiledScene;
+use rat_core::spec::TerrainSpec;
 use rat_policies::OpenLoopTrot;
 use rat_rapier::{RapierBackend, RapierSettings};
 use std::time::Instant;
@@ -22,12 +23,8 @@ fn backend(
     terrain: &str,
     s: RapierSettings,
 ) -> Result<(RapierBackend, InitialState, Env<RapierBackend>), Box<dyn std::error::Error>> {
-    let scene = Scene::shipped(terrain)?;
-    let env = Env::new(
-        RapierBackend::with_settings(&scene, s)?,
-        &scene,
-        &EnvSpec::shipped(),
-    )?;
+    let scene = CompiledScene::shipped(terrain)?;
+    let env = Env::new(RapierBackend::with_settings(&scene, s)?, &scene);
     let init = env.initial_state(0);
     Ok((RapierBackend::with_settings(&scene, s)?, init, env))
 }

@@ -8,6 +8,7 @@
 //! ```
 use rat_core::env::Env;
 use rat_core::rollout::rollout;
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene, TerrainSpec};
 use rat_policies::OpenLoopTrot;
 use rat_rapier::{RapierBackend, RapierSettings, ServoLaw};
@@ -64,15 +65,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("| terrain | distance (m) | mean speed (m/s) | passed | terminated | wall (s) |");
     println!("|---|---:|---:|---|---|---:|");
     for t in &terrains {
-        let scene = Scene {
-            robot: robot.clone(),
-            terrain: TerrainSpec::named(t)?,
-        };
-        let mut env = Env::new(
-            RapierBackend::with_settings(&scene, s)?,
-            &scene,
-            &EnvSpec::shipped(),
+        let scene = CompiledScene::new(
+            Scene {
+                robot: robot.clone(),
+                terrain: TerrainSpec::named(t)?,
+            },
+            EnvSpec::shipped(),
         )?;
+        let mut env = Env::new(RapierBackend::with_settings(&scene, s)?, &scene);
         let t0 = Instant::now();
         let r = rollout(&mut env, &mut OpenLoopTrot::default(), 0, None)?;
         println!(

@@ -124,11 +124,11 @@ impl std::fmt::Debug for RapierSnapshot {
 /// ```
 /// use rat_core::backend::PhysicsBackend;
 /// use rat_core::env::Env;
-/// use rat_core::spec::{EnvSpec, Scene};
+/// use rat_core::scene::CompiledScene;
 /// use rat_rapier::RapierBackend;
 ///
-/// let scene = Scene::shipped("flat").unwrap();
-/// let env = Env::new(RapierBackend::new(&scene).unwrap(), &scene, &EnvSpec::shipped()).unwrap();
+/// let scene = CompiledScene::shipped("flat").unwrap();
+/// let env = Env::new(RapierBackend::new(&scene).unwrap(), &scene);
 /// // The env knows the standing pose on this terrain.
 /// let stand = env.initial_state(0);
 /// let mut b = env.into_backend();
@@ -530,7 +530,6 @@ impl PhysicsBackend for RapierBackend {
         NAME
     }
 
-
     /// # Errors
     /// [`BackendError::Engine`] for a non-finite value or a joint angle outside its range.
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
@@ -669,7 +668,7 @@ impl PhysicsBackend for RapierBackend {
 mod tests {
     use super::*;
     use rat_core::env::Env;
-    use rat_core::spec::EnvSpec;
+    use rat_core::spec::{EnvSpec, Scene};
 
     fn whole_com(b: &RapierBackend) -> Vector3<f64> {
         let (mut m, mut c) = (0.0, Vector3::zeros());
@@ -688,12 +687,8 @@ mod tests {
     fn a_spinning_robot_keeps_its_centre_of_mass_on_a_straight_line() {
         let mut scene = Scene::shipped("flat").expect("shipped");
         scene.robot.simulation.gravity_mps2 = 0.0;
-        let env = Env::new(
-            RapierBackend::new(&scene).expect("build"),
-            &scene,
-            &EnvSpec::shipped(),
-        )
-        .expect("env");
+        let scene = CompiledScene::new(scene, EnvSpec::shipped()).expect("env");
+        let env = Env::new(RapierBackend::new(&scene).expect("build"), &scene);
         let mut init = env.initial_state(0);
         init.body_position_m.z = 1.0;
         let mut b = env.into_backend();

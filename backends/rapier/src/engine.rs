@@ -41,6 +41,6 @@ impl Engine for RapierEngine {
         scene: &CompiledScene,
         _model: &Arc<()>,
     ) -> Result<RapierBackend, BackendError> {
-        RapierBackend::with_settings(scene, self.settings.clone())
+        RapierBackend::with_settings(scene, self.settings)
     }
 }

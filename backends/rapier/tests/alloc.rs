@@ -3,7 +3,7 @@
 
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
-use rat_core::spec::{EnvSpec, Scene};
+use rat_core::scene::CompiledScene;
 use rat_rapier::RapierBackend;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -37,13 +37,8 @@ fn count(f: impl FnOnce()) -> u64 {
 
 #[test]
 fn targets_sensors_and_checks_allocate_nothing() {
-    let scene = Scene::shipped("logs").unwrap();
-    let env = Env::new(
-        RapierBackend::new(&scene).unwrap(),
-        &scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap();
+    let scene = CompiledScene::shipped("logs").unwrap();
+    let env = Env::new(RapierBackend::new(&scene).unwrap(), &scene);
     let init = env.initial_state(0);
     let mapper = env.mapper().clone();
     let table: Vec<[f64; 8]> = (0..376)

@@ -1,3 +1,3 @@
 //! The backend conformance kit of rat-core, one test per check.
 
-rat_core::conformance_tests!(rat_rapier::RapierBackend::new);
+rat_core::conformance_tests!(rat_rapier::RapierEngine::default());

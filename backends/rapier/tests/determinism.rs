@@ -4,13 +4,14 @@ use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
 use rat_core::error::BackendError;
 use rat_core::rollout::{RolloutSummary, rollout};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_policies::OpenLoopTrot;
 use rat_rapier::RapierBackend;
 
 fn env(terrain: &str, spec: &EnvSpec) -> Env<RapierBackend> {
-    let scene = Scene::shipped(terrain).unwrap();
-    Env::new(RapierBackend::new(&scene).unwrap(), &scene, spec).unwrap()
+    let scene = CompiledScene::new(Scene::shipped(terrain).unwrap(), spec.clone()).unwrap();
+    Env::new(RapierBackend::new(&scene).unwrap(), &scene)
 }
 
 fn bits(s: &RolloutSummary) -> Vec<u64> {

@@ -2,17 +2,15 @@
 
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::{Env, Termination};
+use rat_core::error::SpecError;
 use rat_core::error::{BackendError, DivergenceReason};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_rapier::RapierBackend;
 
 fn backend(scene: &Scene) -> (RapierBackend, rat_core::backend::InitialState) {
-    let env = Env::new(
-        RapierBackend::new(scene).unwrap(),
-        scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap();
+    let scene = CompiledScene::new(scene.clone(), EnvSpec::shipped()).unwrap();
+    let env = Env::new(RapierBackend::new(&scene).unwrap(), &scene);
     let init = env.initial_state(0);
     (env.into_backend(), init)
 }
@@ -83,7 +81,8 @@ fn the_env_ends_a_diverging_episode() {
     scene.robot.simulation.gravity_mps2 = 1e5;
     let mut spec = EnvSpec::shipped();
     spec.episode.settle_steps = 0;
-    let mut env = Env::new(RapierBackend::new(&scene).unwrap(), &scene, &spec).unwrap();
+    let scene = CompiledScene::new(scene, spec.clone()).unwrap();
+    let mut env = Env::new(RapierBackend::new(&scene).unwrap(), &scene);
     env.reset(0).unwrap();
     let out = env.step(&[1.0; 4]).unwrap();
     assert!(out.terminated);
@@ -126,23 +125,24 @@ fn bad_input_is_a_typed_error() {
         "{e}"
     );
 
-    // An invalid spec or setting is a build error.
+    // An invalid spec is rejected when the scene is compiled; an invalid setting is a build error.
     let mut s = scene.clone();
     s.terrain.friction.sliding = -1.0;
     assert!(matches!(
-        RapierBackend::new(&s),
-        Err(BackendError::Build { .. })
+        CompiledScene::new(s, EnvSpec::shipped()),
+        Err(SpecError::Invalid { .. })
     ));
     let mut s = scene.clone();
     s.robot.servo.torque_limit_nm = f64::NAN;
     assert!(matches!(
-        RapierBackend::new(&s),
-        Err(BackendError::Build { .. })
+        CompiledScene::new(s, EnvSpec::shipped()),
+        Err(SpecError::Invalid { .. })
     ));
     let settings = rat_rapier::RapierSettings {
         substeps: 0,
         ..Default::default()
     };
+    let scene = CompiledScene::new(scene, EnvSpec::shipped()).unwrap();
     assert!(matches!(
         RapierBackend::with_settings(&scene, settings),
         Err(BackendError::Build { .. })

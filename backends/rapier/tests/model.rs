@@ -7,17 +7,13 @@
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
 use rat_core::nalgebra::{UnitQuaternion, Vector3};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_rapier::RapierBackend;
 
 fn env(terrain: &str) -> Env<RapierBackend> {
-    let scene = Scene::shipped(terrain).unwrap();
-    Env::new(
-        RapierBackend::new(&scene).unwrap(),
-        &scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap()
+    let scene = CompiledScene::shipped(terrain).unwrap();
+    Env::new(RapierBackend::new(&scene).unwrap(), &scene)
 }
 
 #[test]
@@ -147,12 +143,8 @@ fn pair_friction_is_the_larger_coefficient() {
         let mut scene = Scene::shipped("flat").unwrap();
         scene.terrain.friction.sliding = ground;
         let foot = scene.robot.contact.foot_friction.sliding;
-        let mut env = Env::new(
-            RapierBackend::new(&scene).unwrap(),
-            &scene,
-            &EnvSpec::shipped(),
-        )
-        .unwrap();
+        let scene = CompiledScene::new(scene, EnvSpec::shipped()).unwrap();
+        let mut env = Env::new(RapierBackend::new(&scene).unwrap(), &scene);
         let init = env.initial_state(0);
         let b = env.backend_mut();
         b.reset(&init).unwrap();

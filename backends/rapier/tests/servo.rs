@@ -6,12 +6,12 @@ use rat_core::env::Env;
 use rat_core::leg::{JointKind, Leg, joint_index};
 use rat_core::model::RobotModel;
 use rat_core::nalgebra::{Rotation3, UnitQuaternion, Vector3};
-use rat_core::spec::{EnvSpec, Scene};
+use rat_core::scene::CompiledScene;
 use rat_rapier::{RapierBackend, RapierSettings, Servo, ServoLaw};
 
 /// The backend on the fixed stand, 1 m above the ground, in the standing pose.
 fn stand(law: ServoLaw) -> (RapierBackend, RobotModel, InitialState) {
-    let scene = Scene::shipped("flat").unwrap();
+    let scene = CompiledScene::shipped("flat").unwrap();
     let settings = RapierSettings {
         servo_law: law,
         fixed_trunk: true,
@@ -20,9 +20,7 @@ fn stand(law: ServoLaw) -> (RapierBackend, RobotModel, InitialState) {
     let env = Env::new(
         RapierBackend::with_settings(&scene, settings).unwrap(),
         &scene,
-        &EnvSpec::shipped(),
-    )
-    .unwrap();
+    );
     let mut init = env.initial_state(0);
     init.body_position_m = Vector3::new(0.0, 0.0, 1.0);
     init.body_orientation = UnitQuaternion::identity();

@@ -10,6 +10,7 @@
 
 use rat_core::env::Env;
 use rat_core::rollout::{RolloutSummary, rollout};
+use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use rat_policies::OpenLoopTrot;
 use rat_rapier::RapierBackend;
@@ -21,7 +22,8 @@ fn trot(robot: &RobotSpec, terrain: &str) -> RolloutSummary {
     };
     let spec = EnvSpec::shipped();
     assert_eq!(spec.episode.max_rl_steps, 200);
-    let mut env = Env::new(RapierBackend::new(&scene).unwrap(), &scene, &spec).unwrap();
+    let scene = CompiledScene::new(scene, spec).unwrap();
+    let mut env = Env::new(RapierBackend::new(&scene).unwrap(), &scene);
     let s = rollout(&mut env, &mut OpenLoopTrot::default(), 0, None).unwrap();
     println!(
         "{terrain}: {:.3} m, {:.3} m/s, passed {}, {:?}",
