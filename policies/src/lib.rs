@@ -72,6 +72,7 @@ mod open_loop;
 pub mod ppo;
 pub mod reward_norm;
 pub mod rng;
+mod state;
 #[cfg(feature = "testing")]
 pub mod testing;
 pub mod trainer;

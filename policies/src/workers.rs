@@ -38,50 +38,13 @@ use rat_core::env::Env;
 use rat_core::error::BackendError;
 use rat_core::randomization::DomainRandomization;
 use rat_core::spec::{EnvSpec, Scene};
-use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-/// The resumable state of one environment between collections.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EnvState {
-    /// Episode number (0-based) of the episode in progress.
-    pub episode: u64,
-    /// Env actions since that episode's reset, `action_dim` values per step.
-    pub actions: Vec<f64>,
-    /// The current (raw) observation.
-    pub observation: Vec<f64>,
-    /// Sum of the episode's rewards so far.
-    pub episode_return: f64,
-    /// RL steps of the episode so far.
-    pub episode_length: u64,
-    /// The environment's action-noise generator.
-    pub rng: RngState,
-}
-
-/// A finished episode.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EpisodeRecord {
-    /// Environment index.
-    pub env: usize,
-    /// Episode number in that environment.
-    pub episode: u64,
-    /// Sum of rewards.
-    pub episode_return: f64,
-    /// RL steps.
-    pub length: u64,
-    /// Forward distance from the gait start (m).
-    pub distance_m: f64,
-    /// The finish line was crossed.
-    pub passed: bool,
-    /// Ended in a terminal state (fall, divergence) rather than at the time limit.
-    pub terminated: bool,
-}
+pub use crate::state::{EnvState, EpisodeRecord};
 
 /// One environment's part of a collection: `n_steps` transitions and what happened meanwhile.
 #[derive(Debug, Clone, PartialEq)]
