@@ -160,20 +160,8 @@ fn filled_buffer(p: &GaussianMlp, n_steps: usize) -> RolloutBuffer {
         Start::Fresh,
     )
     .unwrap();
-    let seg = pool
-        .collect(Arc::new(p.clone()), n_steps)
-        .unwrap()
-        .remove(0);
     let mut b = RolloutBuffer::new(1, n_steps, 12, 4);
-    b.obs.copy_from_slice(&seg.obs);
-    b.actions.copy_from_slice(&seg.actions);
-    b.log_probs.copy_from_slice(&seg.log_probs);
-    b.values.copy_from_slice(&seg.values);
-    b.rewards.copy_from_slice(&seg.rewards);
-    b.terminated.copy_from_slice(&seg.terminated);
-    b.truncated.copy_from_slice(&seg.truncated);
-    b.terminal_values.copy_from_slice(&seg.terminal_values);
-    b.last_values[0] = seg.last_value;
+    pool.collect(Arc::new(p.clone()), &mut b).unwrap();
     b.compute_gae(c.gamma, c.gae_lambda);
     b
 }
@@ -300,9 +288,10 @@ fn collect(c: &mut Criterion) {
                 Start::Fresh,
             )
             .unwrap();
+            let mut buffer = RolloutBuffer::new(workers, n_steps, 12, 4);
             g.throughput(Throughput::Elements((n_steps * workers) as u64));
             g.bench_function(BenchmarkId::new("workers", workers), |b| {
-                b.iter(|| black_box(pool.collect(p.clone(), n_steps).unwrap().len()))
+                b.iter(|| black_box(pool.collect(p.clone(), &mut buffer).unwrap().len()))
             });
         }
         g.finish();

@@ -70,11 +70,12 @@ impl Minibatch {
         let obs = self.obs.as_mut_slice();
         let act = self.actions.as_mut_slice();
         for (k, &i) in indices.iter().enumerate() {
-            obs[k * od..(k + 1) * od].copy_from_slice(&buffer.obs[i * od..(i + 1) * od]);
-            act[k * ad..(k + 1) * ad].copy_from_slice(&buffer.actions[i * ad..(i + 1) * ad]);
-            self.old_log_probs.push(buffer.log_probs[i]);
-            self.advantages.push(buffer.advantages[i]);
-            self.returns.push(buffer.returns[i]);
+            let (s, t) = buffer.transition(i);
+            obs[k * od..(k + 1) * od].copy_from_slice(&s.obs[t * od..(t + 1) * od]);
+            act[k * ad..(k + 1) * ad].copy_from_slice(&s.actions[t * ad..(t + 1) * ad]);
+            self.old_log_probs.push(s.log_probs[t]);
+            self.advantages.push(s.advantages[t]);
+            self.returns.push(s.returns[t]);
         }
     }
 }
@@ -630,11 +631,16 @@ mod tests {
             let mut p = policy_with(ActionSpace::Hierarchical, &c);
             let mut b = RolloutBuffer::new(2, 32, 12, 4);
             let mb = minibatch(&p, 64);
-            b.obs.copy_from_slice(mb.obs.as_slice());
-            b.actions.copy_from_slice(mb.actions.as_slice());
-            b.log_probs.copy_from_slice(&mb.old_log_probs);
-            b.advantages.copy_from_slice(&mb.advantages);
-            b.returns.copy_from_slice(&mb.returns);
+            for (e, s) in b.segments_mut().iter_mut().enumerate() {
+                let r = e * 32..(e + 1) * 32;
+                s.obs
+                    .copy_from_slice(&mb.obs.as_slice()[r.start * 12..r.end * 12]);
+                s.actions
+                    .copy_from_slice(&mb.actions.as_slice()[r.start * 4..r.end * 4]);
+                s.log_probs.copy_from_slice(&mb.old_log_probs[r.clone()]);
+                s.advantages.copy_from_slice(&mb.advantages[r.clone()]);
+                s.returns.copy_from_slice(&mb.returns[r]);
+            }
             let mut adam = Adam::new(p.num_params(), c.adam);
             let mut rng = stream(4, crate::rng::STREAM_SHUFFLE);
             let mut s = PpoScratch::new();

@@ -11,16 +11,20 @@
 //! consistently and the result does not depend on how the workers interleave.
 //!
 //! ```
+//! use rat_policies::buffer::RolloutBuffer;
 //! use rat_policies::config::RewardNormConfig;
 //! use rat_policies::reward_norm::RewardScaler;
 //! let cfg = RewardNormConfig { enabled: true, clip: 10.0, epsilon: 1e-8 };
 //! let mut s = RewardScaler::new(cfg, 0.0, 1);
 //! // With gamma = 0 the return is the reward: the rewards end with unit standard deviation.
-//! let mut r = vec![2.0, -2.0, 2.0, -2.0];
-//! s.scale(&mut r, &[false; 4], 4).unwrap();
+//! let mut b = RolloutBuffer::new(1, 4, 1, 1);
+//! b.segments_mut()[0].rewards.copy_from_slice(&[2.0, -2.0, 2.0, -2.0]);
+//! s.scale(&mut b).unwrap();
+//! let r = &b.segments()[0].rewards;
 //! assert!((r[0] - 1.0).abs() < 1e-3 && (r[1] + 1.0).abs() < 1e-3);
 //! ```
 
+use crate::buffer::RolloutBuffer;
 use crate::config::RewardNormConfig;
 use crate::error::NetworkError;
 use serde::{Deserialize, Serialize};
@@ -61,40 +65,34 @@ impl RewardScaler {
         1.0 / (self.var + self.config.epsilon).sqrt()
     }
 
-    /// Updates the statistics with a buffer of rewards of `num_envs = returns.len()` environments,
-    /// `n_steps` each, environment-major (`done[i]`: transition `i` ended its episode), then scales
-    /// the rewards in place.
+    /// Updates the statistics with the rewards of `buffer`, whose environments must be this
+    /// scaler's (`returns.len()`), then scales the buffer's rewards in place. A transition that
+    /// ended its episode (terminated or truncated) restarts its environment's return.
     ///
     /// # Errors
-    /// [`NetworkError::InputShape`] if the lengths do not fit `num_envs * n_steps`.
-    pub fn scale(
-        &mut self,
-        rewards: &mut [f64],
-        done: &[bool],
-        n_steps: usize,
-    ) -> Result<(), NetworkError> {
+    /// [`NetworkError::InputShape`] if the buffer has another number of environments.
+    pub fn scale(&mut self, buffer: &mut RolloutBuffer) -> Result<(), NetworkError> {
         let k = self.returns.len();
-        if rewards.len() != k * n_steps || done.len() != rewards.len() {
+        if buffer.num_envs() != k {
             return Err(NetworkError::InputShape {
-                expected: k * n_steps,
-                got: rewards.len().max(done.len()),
+                expected: k,
+                got: buffer.num_envs(),
             });
         }
-        if rewards.is_empty() {
+        if buffer.is_empty() {
             return Ok(());
         }
-        let mut rets = Vec::with_capacity(rewards.len());
-        for e in 0..k {
-            let mut ret = self.returns[e];
-            for t in 0..n_steps {
-                let i = e * n_steps + t;
-                ret = ret * self.gamma + rewards[i];
+        let mut rets = Vec::with_capacity(buffer.len());
+        for (s, ret_e) in buffer.segments().iter().zip(&mut self.returns) {
+            let mut ret = *ret_e;
+            for t in 0..s.n_steps() {
+                ret = ret * self.gamma + s.rewards[t];
                 rets.push(ret);
-                if done[i] {
+                if s.terminated[t] || s.truncated[t] {
                     ret = 0.0;
                 }
             }
-            self.returns[e] = ret;
+            *ret_e = ret;
         }
         let n = rets.len() as f64;
         let bmean = rets.iter().sum::<f64>() / n;
@@ -106,7 +104,11 @@ impl RewardScaler {
         self.var = m2 / total;
         self.count = total;
         let (f, c) = (self.factor(), self.config.clip);
-        for r in rewards.iter_mut() {
+        for r in buffer
+            .segments_mut()
+            .iter_mut()
+            .flat_map(|s| &mut s.rewards)
+        {
             *r = (*r * f).clamp(-c, c);
         }
         Ok(())
@@ -125,13 +127,35 @@ mod tests {
         }
     }
 
+    /// A buffer of `rewards.len() / n_steps` environments, environment-major; `ends[i]`:
+    /// transition `i` is terminal (`'x'`), at the time limit (`'t'`) or neither (`'.'`).
+    fn buffer(n_steps: usize, rewards: &[f64], ends: &str) -> RolloutBuffer {
+        let mut b = RolloutBuffer::new(rewards.len() / n_steps, n_steps, 1, 1);
+        let ends: Vec<char> = ends.chars().collect();
+        for (e, s) in b.segments_mut().iter_mut().enumerate() {
+            for t in 0..n_steps {
+                let i = e * n_steps + t;
+                s.rewards[t] = rewards[i];
+                s.terminated[t] = ends[i] == 'x';
+                s.truncated[t] = ends[i] == 't';
+            }
+        }
+        b
+    }
+
+    fn rewards(b: &RolloutBuffer) -> Vec<f64> {
+        b.segments()
+            .iter()
+            .flat_map(|s| s.rewards.iter().copied())
+            .collect()
+    }
+
     #[test]
     fn returns_are_discounted_per_environment_and_reset_at_episode_ends() {
         let mut s = RewardScaler::new(cfg(), 0.5, 2);
         // env 0: 1, 1 (done), 1; env 1: 2, 2, 2.
-        let mut r = vec![1.0, 1.0, 1.0, 2.0, 2.0, 2.0];
-        let done = [false, true, false, false, false, false];
-        s.scale(&mut r, &done, 3).unwrap();
+        let mut b = buffer(3, &[1.0, 1.0, 1.0, 2.0, 2.0, 2.0], ".x....");
+        s.scale(&mut b).unwrap();
         // Returns: env 0: 1, 1.5, 1 (reset after the done); env 1: 2, 3, 3.5.
         assert_eq!(s.returns, vec![1.0, 3.5]);
         let rets = [1.0, 1.5, 1.0, 2.0, 3.0, 3.5];
@@ -139,20 +163,22 @@ mod tests {
         let v = rets.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / 6.0;
         // Merged with the prior (variance 1, count 1e-4): all but the batch's own variance.
         assert!((s.var - v).abs() < 1e-3, "{} vs {v}", s.var);
-        assert!((r[0] - 1.0 / (s.var + 1e-8).sqrt()).abs() < 1e-12);
-        // The next buffer continues env 1's return.
-        let mut r2 = vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0];
-        s.scale(&mut r2, &[false; 6], 3).unwrap();
+        assert!((rewards(&b)[0] - 1.0 / (s.var + 1e-8).sqrt()).abs() < 1e-12);
+        // The next buffer continues env 1's return; a time limit restarts it too.
+        let mut b2 = buffer(3, &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0], "......");
+        s.scale(&mut b2).unwrap();
         assert_eq!(s.returns[1], ((3.5 * 0.5 + 1.0) * 0.5) * 0.5);
+        let mut b3 = buffer(3, &[0.0, 0.0, 0.0, 1.0, 0.0, 2.0], "....t.");
+        s.scale(&mut b3).unwrap();
+        assert_eq!(s.returns[1], 2.0);
     }
 
     #[test]
     fn scaled_rewards_are_clipped_and_shapes_checked() {
         let mut s = RewardScaler::new(RewardNormConfig { clip: 0.5, ..cfg() }, 0.99, 1);
-        let mut r = vec![100.0, 100.0];
-        s.scale(&mut r, &[false, false], 2).unwrap();
-        assert_eq!(r, vec![0.5, 0.5]);
-        assert!(s.scale(&mut r, &[false], 2).is_err());
-        assert!(s.scale(&mut [0.0; 3], &[false; 3], 2).is_err());
+        let mut b = buffer(2, &[100.0, 100.0], "..");
+        s.scale(&mut b).unwrap();
+        assert_eq!(rewards(&b), vec![0.5, 0.5]);
+        assert!(s.scale(&mut buffer(1, &[0.0, 0.0], "..")).is_err());
     }
 }

@@ -43,7 +43,8 @@ use crate::ppo::{self, PpoScratch, UpdateStats};
 use crate::reward_norm::RewardScaler;
 use crate::rng::{RngState, STREAM_SHUFFLE, stream};
 use crate::state::{EnvState, EpisodeRecord};
-use crate::workers::{EnvPool, Segment, Start};
+use crate::workers::factory::EnvBuilder;
+use crate::workers::{EnvPool, Start, Started};
 use rand_chacha::ChaCha8Rng;
 use rat_core::backend::PhysicsBackend;
 use rat_core::error::BackendError;
@@ -117,6 +118,33 @@ fn check_setup(setup: &TrainSetup) -> Result<(), TrainError> {
     Ok(())
 }
 
+/// Starts the run's environments on the backends `factory` makes: where the factory enters the
+/// pool (the workers call it in [`factory`](crate::workers::factory), and nowhere else).
+fn start_pool<B, F>(
+    setup: &TrainSetup,
+    factory: F,
+    expected_backend: Option<String>,
+    start: Start,
+) -> Result<(EnvPool<B>, Started), TrainError>
+where
+    B: PhysicsBackend + 'static,
+    F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
+{
+    let builder = EnvBuilder::new(
+        Arc::new(factory),
+        setup.env_spec.clone(),
+        setup.config.randomization,
+    )?;
+    EnvPool::launch(
+        builder,
+        &setup.scene,
+        setup.seed,
+        setup.num_envs,
+        expected_backend,
+        start,
+    )
+}
+
 impl<B: PhysicsBackend + 'static> Trainer<B> {
     /// A fresh run: initialises the policy from the seed and starts `num_envs` workers, each
     /// building its backend with `factory`.
@@ -137,16 +165,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
             setup.seed,
         )?;
         let adam = Adam::new(policy.num_params(), c.adam);
-        let (pool, started) = EnvPool::start_randomized(
-            Arc::new(factory),
-            &setup.scene,
-            &setup.env_spec,
-            setup.config.randomization,
-            setup.seed,
-            setup.num_envs,
-            None,
-            Start::Fresh,
-        )?;
+        let (pool, started) = start_pool(&setup, factory, None, Start::Fresh)?;
         let counters = Counters {
             physics_steps: started.physics_steps,
             ..Counters::default()
@@ -265,13 +284,9 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
                 reason: "malformed generator state".into(),
             })
         })?;
-        let (pool, started) = EnvPool::start_randomized(
-            Arc::new(factory),
-            &setup.scene,
-            &setup.env_spec,
-            setup.config.randomization,
-            setup.seed,
-            setup.num_envs,
+        let (pool, started) = start_pool(
+            &setup,
+            factory,
             Some(ck.backend.clone()),
             Start::Restore(ck.envs),
         )?;
@@ -348,19 +363,11 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         let t0 = Instant::now();
         let snapshot = Arc::new(self.policy.clone());
         let n = self.setup.config.n_steps;
-        let segments = self.pool.collect(snapshot, n)?;
+        let reports = self.pool.collect(snapshot, &mut self.buffer)?;
         let collect_seconds = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        self.fill_buffer(&segments);
         if let Some(scaler) = self.reward_scaler.as_mut() {
-            let done: Vec<bool> = self
-                .buffer
-                .terminated
-                .iter()
-                .zip(&self.buffer.truncated)
-                .map(|(a, b)| *a || *b)
-                .collect();
-            scaler.scale(&mut self.buffer.rewards, &done, n)?;
+            scaler.scale(&mut self.buffer)?;
         }
         let c = &self.setup.config;
         self.buffer.compute_gae(c.gamma, c.gae_lambda);
@@ -378,7 +385,9 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
                 shards,
             },
         )?;
-        let raw: Vec<f64> = segments
+        let raw: Vec<f64> = self
+            .buffer
+            .segments()
             .iter()
             .flat_map(|s| s.raw_obs.iter().copied())
             .collect();
@@ -386,7 +395,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         let update_seconds = t1.elapsed().as_secs_f64();
 
         self.counters.rl_steps += (n * self.setup.num_envs) as u64;
-        for s in &segments {
+        for s in &reports {
             self.counters.physics_steps += s.physics_steps;
             self.counters.episodes += s.episodes.len() as u64;
             self.busy_seconds += s.busy_seconds;
@@ -397,33 +406,12 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
                 self.recent.push_back(e.clone());
             }
         }
-        self.env_states = segments.into_iter().map(|s| s.state).collect();
+        self.env_states = reports.into_iter().map(|s| s.state).collect();
         let row = self.row(&stats, collect_seconds, update_seconds);
         self.counters.updates += 1;
         self.last_stats = Some(stats);
         self.history.push(row);
         Ok(self.history.last().expect("a row was just pushed"))
-    }
-
-    fn fill_buffer(&mut self, segments: &[Segment]) {
-        let (n, od, ad) = (
-            self.setup.config.n_steps,
-            self.buffer.obs_dim(),
-            self.buffer.act_dim(),
-        );
-        let b = &mut self.buffer;
-        for (e, s) in segments.iter().enumerate() {
-            let i = e * n;
-            b.obs[i * od..(i + n) * od].copy_from_slice(&s.obs);
-            b.actions[i * ad..(i + n) * ad].copy_from_slice(&s.actions);
-            b.log_probs[i..i + n].copy_from_slice(&s.log_probs);
-            b.values[i..i + n].copy_from_slice(&s.values);
-            b.rewards[i..i + n].copy_from_slice(&s.rewards);
-            b.terminated[i..i + n].copy_from_slice(&s.terminated);
-            b.truncated[i..i + n].copy_from_slice(&s.truncated);
-            b.terminal_values[i..i + n].copy_from_slice(&s.terminal_values);
-            b.last_values[e] = s.last_value;
-        }
     }
 
     fn row(&self, s: &UpdateStats, collect_seconds: f64, update_seconds: f64) -> ProgressRow {
