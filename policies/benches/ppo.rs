@@ -3,7 +3,8 @@
 //! worker threads on the treadmill test backend.
 //!
 //! `cargo bench -p rat-policies --bench ppo` (the `testing` feature is enabled by the crate's
-//! dev-dependencies).
+//! dev-dependencies). The fixtures (networks, buffers, worker pools) are
+//! `rat_policies::testing::bench`; this file only measures them.
 //!
 //! The single-threaded benches (`mlp_*`, `ppo_minibatch_step`, `ppo_update/..._shards/1`) measure
 //! the **CPU time of the benchmarking thread** (`CLOCK_THREAD_CPUTIME_ID`), so their figures hold on
@@ -13,19 +14,10 @@
 //! offered during the run, to compare `collect_*/workers/2` against.
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use rat_core::nalgebra::DMatrix;
-use rat_core::spec::{ActionSpace, EnvSpec, Scene};
-use rat_policies::GaussianMlp;
-use rat_policies::adam::{Adam, clip_grad_norm};
-use rat_policies::buffer::RolloutBuffer;
-use rat_policies::config::PpoConfig;
-use rat_policies::mlp::{Activation, Mlp, MlpWorkspace};
-use rat_policies::ppo::{Minibatch, PpoScratch, UpdateRun, loss_and_grad, update};
-use rat_policies::rng::{STREAM_SHUFFLE, stream};
-use rat_policies::testing::{Treadmill, TreadmillParams};
-use rat_policies::workers::{EnvPool, Start};
+use rat_policies::testing::bench::{
+    Collection, MlpForward, MlpTrainStep, PpoMinibatchStep, PpoUpdate,
+};
 use std::hint::black_box;
-use std::sync::Arc;
 use std::time::Duration;
 
 /// CPU time of the calling thread (ns).
@@ -102,18 +94,12 @@ impl Measurement for ThreadCpu {
     }
 }
 
-fn inputs(rows: usize, cols: usize) -> DMatrix<f64> {
-    DMatrix::from_fn(rows, cols, |i, j| ((i * 31 + j * 7) as f64 * 0.013).sin())
-}
-
 fn mlp_forward(c: &mut Criterion<ThreadCpu>) {
-    let mlp = Mlp::new(&[12, 64, 64, 4], Activation::Tanh, 0).unwrap();
     let mut g = c.benchmark_group("mlp_forward_12-64-64-4");
     for batch in [1usize, 64] {
-        let x = inputs(12, batch);
-        let mut ws = MlpWorkspace::new();
-        g.bench_with_input(BenchmarkId::new("batch", batch), &x, |b, x| {
-            b.iter(|| black_box(mlp.forward_ws(&x.as_view(), &mut ws).unwrap()[(0, 0)]))
+        let mut f = MlpForward::new(batch).unwrap();
+        g.bench_function(BenchmarkId::new("batch", batch), |b| {
+            b.iter(|| black_box(f.run().unwrap()))
         });
     }
     g.finish();
@@ -121,107 +107,32 @@ fn mlp_forward(c: &mut Criterion<ThreadCpu>) {
 
 /// Forward, mean-squared-error gradient, backward, Adam: one supervised train step.
 fn mlp_train_step(c: &mut Criterion<ThreadCpu>) {
-    let mut mlp = Mlp::new(&[12, 64, 64, 4], Activation::Tanh, 0).unwrap();
-    let x = inputs(12, 64);
-    let target = inputs(4, 64);
-    let mut ws = MlpWorkspace::new();
-    let mut grad = vec![0.0; mlp.params().len()];
-    let mut adam = Adam::new(grad.len(), PpoConfig::shipped().adam);
+    let mut f = MlpTrainStep::new().unwrap();
     c.bench_function("mlp_train_step_12-64-64-4_batch64", |b| {
-        b.iter(|| {
-            let y = mlp.forward_ws(&x.as_view(), &mut ws).unwrap();
-            let d = (y - &target) * (2.0 / 64.0);
-            grad.fill(0.0);
-            mlp.backward_ws(&mut ws, &d, &mut grad).unwrap();
-            adam.step(mlp.params_mut(), &grad, 1e-4);
-            black_box(grad[0])
-        })
+        b.iter(|| black_box(f.run().unwrap()))
     });
-}
-
-fn policy() -> (GaussianMlp, PpoConfig) {
-    let c = PpoConfig::sb3();
-    (
-        GaussianMlp::new(ActionSpace::Hierarchical, &c.network, c.obs_norm, 0).unwrap(),
-        c,
-    )
-}
-
-/// A buffer filled by a real collection on the treadmill.
-fn filled_buffer(p: &GaussianMlp, n_steps: usize) -> RolloutBuffer {
-    let c = PpoConfig::sb3();
-    let (mut pool, _) = EnvPool::start(
-        Arc::new(Treadmill::build),
-        &Scene::shipped("flat").unwrap(),
-        &EnvSpec::shipped(),
-        0,
-        1,
-        None,
-        Start::Fresh,
-    )
-    .unwrap();
-    let mut b = RolloutBuffer::new(1, n_steps, 12, 4);
-    pool.collect(Arc::new(p.clone()), &mut b).unwrap();
-    b.compute_gae(c.gamma, c.gae_lambda);
-    b
 }
 
 /// One PPO gradient step on a minibatch of 64: loss and gradient of the mean network, log-std and
 /// value network, gradient-norm clipping, Adam.
 fn ppo_minibatch_step(c: &mut Criterion<ThreadCpu>) {
-    let (mut p, cfg) = policy();
-    let buffer = filled_buffer(&p, 256);
-    let mut mb = Minibatch::default();
-    mb.gather(&buffer, &(0..64).collect::<Vec<_>>());
-    let mut s = PpoScratch::new();
-    let mut grad = vec![0.0; p.num_params()];
-    let mut adam = Adam::new(p.num_params(), cfg.adam);
+    let mut f = PpoMinibatchStep::new().unwrap();
     c.bench_function("ppo_minibatch_step_batch64", |b| {
-        b.iter(|| {
-            let parts = loss_and_grad(&p, &mb, &cfg, &mut s, &mut grad).unwrap();
-            clip_grad_norm(&mut grad, cfg.max_grad_norm);
-            adam.step(p.params_mut(), &grad, 1e-6);
-            black_box(parts.total)
-        })
+        b.iter(|| black_box(f.run().unwrap()))
     });
 }
 
 /// A whole PPO update at SB3's defaults: 2048 transitions, 10 epochs of 32 minibatches of 64.
 fn ppo_update_with(c: &mut Criterion<impl Measurement + 'static>, shards: usize) {
-    let (p0, cfg) = policy();
-    let buffer = filled_buffer(&p0, 2048);
+    let f = PpoUpdate::new().unwrap();
     let mut g = c.benchmark_group("ppo_update");
     g.sample_size(10).measurement_time(Duration::from_secs(10));
     g.bench_function(
         BenchmarkId::new("2048_transitions_10_epochs_batch64_shards", shards),
         |b| {
             b.iter_batched(
-                || {
-                    (
-                        p0.clone(),
-                        Adam::new(p0.num_params(), cfg.adam),
-                        stream(0, STREAM_SHUFFLE),
-                        PpoScratch::new(),
-                    )
-                },
-                |(mut p, mut adam, mut rng, mut s)| {
-                    black_box(
-                        update(
-                            &mut p,
-                            &mut adam,
-                            &buffer,
-                            &cfg,
-                            &mut rng,
-                            &mut s,
-                            UpdateRun {
-                                update_index: 0,
-                                shards,
-                            },
-                        )
-                        .unwrap()
-                        .loss,
-                    )
-                },
+                || f.state(),
+                |state| black_box(f.run(state, shards).unwrap()),
                 criterion::BatchSize::LargeInput,
             )
         },
@@ -266,32 +177,15 @@ fn parallel_control(c: &mut Criterion) {
 /// bare treadmill (the env's mapping and IK dominate); `load` 40 adds about the cost of a physics
 /// engine per physics step.
 fn collect(c: &mut Criterion) {
-    let (p, _) = policy();
-    let p = Arc::new(p);
     let n_steps = 512;
     for load in [0u32, 40] {
         let mut g = c.benchmark_group(format!("collect_treadmill_load{load}"));
         g.sample_size(10).measurement_time(Duration::from_secs(8));
         for workers in [1usize, 2] {
-            let params = TreadmillParams {
-                load,
-                ..TreadmillParams::default()
-            };
-            let factory = Arc::new(move |_: &Scene| Ok(Treadmill::new(params)));
-            let (mut pool, _) = EnvPool::start(
-                factory,
-                &Scene::shipped("flat").unwrap(),
-                &EnvSpec::shipped(),
-                0,
-                workers,
-                None,
-                Start::Fresh,
-            )
-            .unwrap();
-            let mut buffer = RolloutBuffer::new(workers, n_steps, 12, 4);
+            let mut f = Collection::new(load, workers, n_steps).unwrap();
             g.throughput(Throughput::Elements((n_steps * workers) as u64));
             g.bench_function(BenchmarkId::new("workers", workers), |b| {
-                b.iter(|| black_box(pool.collect(p.clone(), &mut buffer).unwrap().len()))
+                b.iter(|| black_box(f.run().unwrap()))
             });
         }
         g.finish();

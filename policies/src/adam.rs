@@ -3,21 +3,12 @@
 //! The update follows PyTorch's `torch.optim.Adam` (which SB3 uses):
 //! `m = b1 m + (1 - b1) g`, `v = b2 v + (1 - b2) g^2`,
 //! `p -= (lr / (1 - b1^t)) m / (sqrt(v) / sqrt(1 - b2^t) + eps)`.
-//!
-//! ```
-//! use rat_policies::adam::Adam;
-//! use rat_policies::config::AdamConfig;
-//! let mut adam = Adam::new(1, AdamConfig { beta1: 0.9, beta2: 0.999, epsilon: 1e-8 });
-//! let mut p = [1.0];
-//! adam.step(&mut p, &[0.5], 0.1);
-//! // The first step moves every parameter by about the learning rate against its gradient.
-//! assert!((p[0] - 0.9).abs() < 1e-6);
-//! ```
 
 use crate::config::AdamConfig;
 use serde::{Deserialize, Serialize};
 
-/// Adam's state: first and second moment estimates and the step count.
+/// Adam's state: first and second moment estimates and the step count (the optimiser state a
+/// [`Checkpoint`](crate::checkpoint::Checkpoint) saves).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Adam {
@@ -33,7 +24,7 @@ pub struct Adam {
 
 impl Adam {
     /// A fresh optimiser for `n` parameters.
-    pub fn new(n: usize, config: AdamConfig) -> Adam {
+    pub(crate) fn new(n: usize, config: AdamConfig) -> Adam {
         Adam {
             config,
             m: vec![0.0; n],
@@ -42,19 +33,9 @@ impl Adam {
         }
     }
 
-    /// Number of parameters.
-    pub fn len(&self) -> usize {
-        self.m.len()
-    }
-
-    /// True for an optimiser of no parameters.
-    pub fn is_empty(&self) -> bool {
-        self.m.is_empty()
-    }
-
-    /// One step with learning rate `lr` on `params` given `grad` (both of length
-    /// [`len`](Self::len); extra elements are ignored).
-    pub fn step(&mut self, params: &mut [f64], grad: &[f64], lr: f64) {
+    /// One step with learning rate `lr` on `params` given `grad` (both as long as the moments;
+    /// extra elements are ignored).
+    pub(crate) fn step(&mut self, params: &mut [f64], grad: &[f64], lr: f64) {
         self.t += 1;
         let AdamConfig {
             beta1: b1,
@@ -80,13 +61,13 @@ impl Adam {
 }
 
 /// The L2 norm of `grad`, summed in index order.
-pub fn l2_norm(grad: &[f64]) -> f64 {
+pub(crate) fn l2_norm(grad: &[f64]) -> f64 {
     grad.iter().map(|g| g * g).sum::<f64>().sqrt()
 }
 
 /// Rescales `grad` so that its L2 norm is at most `max_norm` (PyTorch's `clip_grad_norm_`: factor
 /// `max_norm / (norm + 1e-6)` when below 1). Returns the norm before clipping.
-pub fn clip_grad_norm(grad: &mut [f64], max_norm: f64) -> f64 {
+pub(crate) fn clip_grad_norm(grad: &mut [f64], max_norm: f64) -> f64 {
     let norm = l2_norm(grad);
     let coef = max_norm / (norm + 1e-6);
     if coef < 1.0 {
@@ -100,6 +81,21 @@ pub fn clip_grad_norm(grad: &mut [f64], max_norm: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_first_step_moves_by_about_the_learning_rate() {
+        let mut adam = Adam::new(
+            1,
+            AdamConfig {
+                beta1: 0.9,
+                beta2: 0.999,
+                epsilon: 1e-8,
+            },
+        );
+        let mut p = [1.0];
+        adam.step(&mut p, &[0.5], 0.1);
+        assert!((p[0] - 0.9).abs() < 1e-6);
+    }
 
     #[test]
     fn two_steps_match_a_hand_computation() {

@@ -18,52 +18,40 @@
 //! (`terminal_values`, computed by the policy that acted). In both cases the advantage recursion
 //! stops there, since the next transition belongs to a new episode. The last transition of a
 //! segment bootstraps with the value of the environment's current observation (`last_value`).
-//!
-//! ```
-//! use rat_policies::buffer::RolloutBuffer;
-//! let mut b = RolloutBuffer::new(1, 2, 1, 1);
-//! let s = &mut b.segments_mut()[0];
-//! s.rewards.copy_from_slice(&[1.0, 1.0]);
-//! s.values.copy_from_slice(&[0.5, 0.5]);
-//! s.terminated[1] = true;
-//! b.compute_gae(1.0, 1.0);
-//! // Undiscounted: returns are the rewards to go of the episode.
-//! assert_eq!(b.segments()[0].returns, vec![2.0, 1.0]);
-//! ```
 
 /// One environment's `n_steps` transitions of a collection, and their advantages and returns once
 /// computed.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct Segment {
+pub(crate) struct Segment {
     /// Normalised observations the policy saw, `obs_dim` per transition.
-    pub obs: Vec<f64>,
+    pub(crate) obs: Vec<f64>,
     /// The same observations raw (for the normaliser), `obs_dim` per transition.
-    pub raw_obs: Vec<f64>,
+    pub(crate) raw_obs: Vec<f64>,
     /// Actions the env received (clipped into the action space), `act_dim` per transition.
-    pub actions: Vec<f64>,
+    pub(crate) actions: Vec<f64>,
     /// Log-probabilities of `actions` under the acting policy.
-    pub log_probs: Vec<f64>,
+    pub(crate) log_probs: Vec<f64>,
     /// Value estimates of `obs` by the acting policy.
-    pub values: Vec<f64>,
+    pub(crate) values: Vec<f64>,
     /// Rewards.
-    pub rewards: Vec<f64>,
+    pub(crate) rewards: Vec<f64>,
     /// The transition ended its episode in a terminal state.
-    pub terminated: Vec<bool>,
+    pub(crate) terminated: Vec<bool>,
     /// The transition ended its episode at the time limit.
-    pub truncated: Vec<bool>,
+    pub(crate) truncated: Vec<bool>,
     /// For truncated transitions: the value of the final observation (0 elsewhere).
-    pub terminal_values: Vec<f64>,
+    pub(crate) terminal_values: Vec<f64>,
     /// The value of the environment's observation after the last transition.
-    pub last_value: f64,
+    pub(crate) last_value: f64,
     /// GAE advantages (after [`compute_gae`](Self::compute_gae)).
-    pub advantages: Vec<f64>,
+    pub(crate) advantages: Vec<f64>,
     /// Value targets `advantages + values`.
-    pub returns: Vec<f64>,
+    pub(crate) returns: Vec<f64>,
 }
 
 impl Segment {
     /// A zeroed segment of `n_steps` transitions.
-    pub fn new(n_steps: usize, obs_dim: usize, act_dim: usize) -> Segment {
+    pub(crate) fn new(n_steps: usize, obs_dim: usize, act_dim: usize) -> Segment {
         Segment {
             obs: vec![0.0; n_steps * obs_dim],
             raw_obs: vec![0.0; n_steps * obs_dim],
@@ -81,7 +69,7 @@ impl Segment {
     }
 
     /// Number of transitions.
-    pub fn n_steps(&self) -> usize {
+    pub(crate) fn n_steps(&self) -> usize {
         self.log_probs.len()
     }
 
@@ -90,7 +78,7 @@ impl Segment {
     /// `V_next` = 0 after a terminal transition, the final observation's value after a truncated one,
     /// `V(s_(t+1))` otherwise, and `c_t` = 0 when the episode ended at `t`. Sets `advantages` and
     /// `returns = advantages + values`.
-    pub fn compute_gae(&mut self, gamma: f64, lambda: f64) {
+    pub(crate) fn compute_gae(&mut self, gamma: f64, lambda: f64) {
         let n = self.n_steps();
         let mut next_adv = 0.0;
         for t in (0..n).rev() {
@@ -114,7 +102,7 @@ impl Segment {
 
 /// Transitions of one collection, one [`Segment`] per environment.
 #[derive(Debug, Clone, PartialEq)]
-pub struct RolloutBuffer {
+pub(crate) struct RolloutBuffer {
     n_steps: usize,
     obs_dim: usize,
     act_dim: usize,
@@ -123,7 +111,12 @@ pub struct RolloutBuffer {
 
 impl RolloutBuffer {
     /// An empty (zeroed) buffer.
-    pub fn new(num_envs: usize, n_steps: usize, obs_dim: usize, act_dim: usize) -> RolloutBuffer {
+    pub(crate) fn new(
+        num_envs: usize,
+        n_steps: usize,
+        obs_dim: usize,
+        act_dim: usize,
+    ) -> RolloutBuffer {
         RolloutBuffer {
             n_steps,
             obs_dim,
@@ -135,57 +128,57 @@ impl RolloutBuffer {
     }
 
     /// Number of transitions, `num_envs * n_steps`.
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.segments.len() * self.n_steps
     }
 
     /// True for a buffer of no transitions.
-    pub fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
     /// Environments.
-    pub fn num_envs(&self) -> usize {
+    pub(crate) fn num_envs(&self) -> usize {
         self.segments.len()
     }
 
     /// Transitions per environment.
-    pub fn n_steps(&self) -> usize {
+    pub(crate) fn n_steps(&self) -> usize {
         self.n_steps
     }
 
     /// Observation dimension.
-    pub fn obs_dim(&self) -> usize {
+    pub(crate) fn obs_dim(&self) -> usize {
         self.obs_dim
     }
 
     /// Action dimension.
-    pub fn act_dim(&self) -> usize {
+    pub(crate) fn act_dim(&self) -> usize {
         self.act_dim
     }
 
     /// The segments, in environment order.
-    pub fn segments(&self) -> &[Segment] {
+    pub(crate) fn segments(&self) -> &[Segment] {
         &self.segments
     }
 
     /// The segments, mutably (a collection fills them).
-    pub fn segments_mut(&mut self) -> &mut [Segment] {
+    pub(crate) fn segments_mut(&mut self) -> &mut [Segment] {
         &mut self.segments
     }
 
     /// A zeroed segment of this buffer's shape.
-    pub fn empty_segment(&self) -> Segment {
+    pub(crate) fn empty_segment(&self) -> Segment {
         Segment::new(self.n_steps, self.obs_dim, self.act_dim)
     }
 
     /// The segment and time step of transition `index` (environment-major numbering).
-    pub fn transition(&self, index: usize) -> (&Segment, usize) {
+    pub(crate) fn transition(&self, index: usize) -> (&Segment, usize) {
         (&self.segments[index / self.n_steps], index % self.n_steps)
     }
 
     /// [`Segment::compute_gae`] for every environment.
-    pub fn compute_gae(&mut self, gamma: f64, lambda: f64) {
+    pub(crate) fn compute_gae(&mut self, gamma: f64, lambda: f64) {
         for s in &mut self.segments {
             s.compute_gae(gamma, lambda);
         }
@@ -193,7 +186,7 @@ impl RolloutBuffer {
 
     /// `1 - Var(returns - values) / Var(returns)` over the buffer (NaN when the returns are
     /// constant): how much of the return's variance the value estimates explain.
-    pub fn explained_variance(&self) -> f64 {
+    pub(crate) fn explained_variance(&self) -> f64 {
         let n = self.len() as f64;
         let var = |xs: &mut dyn Iterator<Item = f64>| {
             let v: Vec<f64> = xs.collect();
@@ -212,6 +205,17 @@ impl RolloutBuffer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn undiscounted_returns_are_the_rewards_to_go() {
+        let mut b = RolloutBuffer::new(1, 2, 1, 1);
+        let s = &mut b.segments_mut()[0];
+        s.rewards.copy_from_slice(&[1.0, 1.0]);
+        s.values.copy_from_slice(&[0.5, 0.5]);
+        s.terminated[1] = true;
+        b.compute_gae(1.0, 1.0);
+        assert_eq!(b.segments()[0].returns, vec![2.0, 1.0]);
+    }
 
     #[test]
     fn gae_matches_a_hand_computation() {

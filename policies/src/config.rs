@@ -19,7 +19,6 @@
 //! ```
 
 use crate::error::ConfigError;
-use crate::mlp::Activation;
 use rat_core::randomization::DomainRandomization;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -93,6 +92,26 @@ pub struct NetworkConfig {
     /// `[-1, 1]` joint).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial_action: Option<f64>,
+}
+
+/// Hidden-layer activation function (the output layer is always linear).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Activation {
+    /// `tanh(z)`, the SB3 default for PPO's `MlpPolicy`.
+    Tanh,
+    /// `max(z, 0)`.
+    Relu,
+}
+
+impl Activation {
+    /// `"tanh"` or `"relu"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Tanh => "tanh",
+            Activation::Relu => "relu",
+        }
+    }
 }
 
 /// Adam's constants (Kingma & Ba 2015).
@@ -299,7 +318,7 @@ impl PpoConfig {
 
 /// The fields of two serialisable values that differ, as `(dotted name, value in a, value in b)`,
 /// compared through their TOML form (empty if either cannot be expressed in TOML).
-pub fn differences<T: Serialize>(a: &T, b: &T) -> Vec<(String, String, String)> {
+pub(crate) fn differences<T: Serialize>(a: &T, b: &T) -> Vec<(String, String, String)> {
     let a = toml::Table::try_from(a).unwrap_or_default();
     let b = toml::Table::try_from(b).unwrap_or_default();
     let mut out = vec![];

@@ -23,30 +23,19 @@
 //!
 //! The entropy bonus uses the entropy of the unclipped Gaussian, `sum(log sigma + (1 + ln 2 pi) / 2)`
 //! (as SB3; the censored distribution has no closed-form entropy).
-//!
-//! ```
-//! use rat_policies::dist::{log_prob_component, to_env_action, to_normalized};
-//! // The authors' map for the hierarchical space [0, 1]: a = (x + 1) / 2.
-//! assert_eq!(to_env_action(0.0, 0.0, 1.0), 0.5);
-//! assert_eq!(to_env_action(3.0, 0.0, 1.0), 1.0); // clipped
-//! assert_eq!(to_normalized(1.0, 0.0, 1.0), 1.0);
-//! // A component received at the upper bound scores P(u >= 1): 1/2 when the mean sits on it.
-//! let (lp, _, _) = log_prob_component(1.0, 1.0, 0.0);
-//! assert!((lp - 0.5f64.ln()).abs() < 1e-12);
-//! ```
 
 use std::f64::consts::SQRT_2;
 
 /// `ln(2 pi) / 2`.
-pub const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
+pub(crate) const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
 
 /// `(1 + ln(2 pi)) / 2`: the entropy of a standard normal.
-pub const NORMAL_ENTROPY_CONST: f64 = 0.5 + HALF_LN_2PI;
+pub(crate) const NORMAL_ENTROPY_CONST: f64 = 0.5 + HALF_LN_2PI;
 
 /// Maps a normalised value to the env's action range `[low, high]`, clipping to `[-1, 1]` first.
 /// NaN maps to NaN (the env then rejects it).
 #[inline]
-pub fn to_env_action(u: f64, low: f64, high: f64) -> f64 {
+pub(crate) fn to_env_action(u: f64, low: f64, high: f64) -> f64 {
     let c = u.clamp(-1.0, 1.0);
     if low == -1.0 && high == 1.0 {
         c
@@ -57,7 +46,7 @@ pub fn to_env_action(u: f64, low: f64, high: f64) -> f64 {
 
 /// Maps an env action back to the normalised space; the bounds map exactly to `-1` and `1`.
 #[inline]
-pub fn to_normalized(a: f64, low: f64, high: f64) -> f64 {
+pub(crate) fn to_normalized(a: f64, low: f64, high: f64) -> f64 {
     if a <= low {
         -1.0
     } else if a >= high {
@@ -70,7 +59,7 @@ pub fn to_normalized(a: f64, low: f64, high: f64) -> f64 {
 }
 
 /// `ln Phi(z)`, the log of the standard normal CDF, accurate in both tails.
-pub fn log_ndtr(z: f64) -> f64 {
+pub(crate) fn log_ndtr(z: f64) -> f64 {
     if z > 0.0 {
         // Phi(z) = 1 - erfc(z / sqrt 2) / 2 close to 1.
         (-0.5 * libm::erfc(z / SQRT_2)).ln_1p()
@@ -85,14 +74,14 @@ pub fn log_ndtr(z: f64) -> f64 {
 }
 
 /// `phi(z) / Phi(z)` (the inverse Mills ratio), the derivative of [`log_ndtr`].
-pub fn inverse_mills(z: f64) -> f64 {
+pub(crate) fn inverse_mills(z: f64) -> f64 {
     (-0.5 * z * z - HALF_LN_2PI - log_ndtr(z)).exp()
 }
 
 /// Log-probability of one normalised action component `u` (in `[-1, 1]`; the bounds are censored
 /// tails) under `N(mean, exp(log_std))`, and its derivatives with respect to `mean` and `log_std`.
 #[inline]
-pub fn log_prob_component(u: f64, mean: f64, log_std: f64) -> (f64, f64, f64) {
+pub(crate) fn log_prob_component(u: f64, mean: f64, log_std: f64) -> (f64, f64, f64) {
     let inv_std = (-log_std).exp();
     if u <= -1.0 {
         let w = (-1.0 - mean) * inv_std;
@@ -115,7 +104,7 @@ pub fn log_prob_component(u: f64, mean: f64, log_std: f64) -> (f64, f64, f64) {
 /// Log-probability of the env action `action` (in `[low, high]` per component) under the clipped
 /// Gaussian with `mean` and `log_std` (normalised space). Writes `d log p / d mean` and
 /// `d log p / d log_std` per component into `d_mean` and `d_log_std` when given.
-pub fn log_prob(
+pub(crate) fn log_prob(
     action: &[f64],
     mean: &[f64],
     log_std: &[f64],
@@ -140,7 +129,7 @@ pub fn log_prob(
 }
 
 /// Entropy of the unclipped diagonal Gaussian with `log_std` (nats).
-pub fn gaussian_entropy(log_std: &[f64]) -> f64 {
+pub(crate) fn gaussian_entropy(log_std: &[f64]) -> f64 {
     log_std.iter().map(|l| l + NORMAL_ENTROPY_CONST).sum()
 }
 
@@ -148,6 +137,17 @@ pub fn gaussian_entropy(log_std: &[f64]) -> f64 {
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    #[test]
+    fn the_authors_map_and_a_censored_bound() {
+        // The authors' map for the hierarchical space [0, 1]: a = (x + 1) / 2.
+        assert_eq!(to_env_action(0.0, 0.0, 1.0), 0.5);
+        assert_eq!(to_env_action(3.0, 0.0, 1.0), 1.0); // clipped
+        assert_eq!(to_normalized(1.0, 0.0, 1.0), 1.0);
+        // A component received at the upper bound scores P(u >= 1): 1/2 when the mean sits on it.
+        let (lp, _, _) = log_prob_component(1.0, 1.0, 0.0);
+        assert!((lp - 0.5f64.ln()).abs() < 1e-12);
+    }
 
     #[test]
     fn constants() {

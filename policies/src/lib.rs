@@ -1,18 +1,32 @@
 //! Policies for the rat robot and the PPO trainer.
 //!
 //! - [`OpenLoopTrot`]: the baseline, a constant action (`a = 1` reproduces the predefined curve).
-//! - [`GaussianMlp`]: the learned policy of eq. 14 (mean MLP, state-independent log-std, separate
-//!   value MLP), on a hand-written nalgebra [`mlp`] with manual backpropagation.
-//! - PPO: [`config`] (hyperparameters from `models/ppo.toml`), [`buffer`] (rollout buffer, GAE),
-//!   [`ppo`] (loss, gradient, update), [`adam`], [`normalizer`] (running observation
-//!   normalisation), [`reward_norm`] (optional running reward scaling), [`workers`] (K environments on worker threads), [`trainer`] (Algorithm 1),
-//!   [`checkpoint`] (checkpoints and policy files, atomic and checksummed).
+//! - [`GaussianMlp`] ([`gaussian`]): the learned policy of eq. 14 (mean MLP, state-independent
+//!   log-std, separate value MLP) on a hand-written nalgebra MLP with manual backpropagation, with
+//!   its running observation normaliser; [`PolicyFile`] loads a trained one.
+//! - PPO: [`config`] (hyperparameters from `models/ppo.toml`, names as in the papers and SB3:
+//!   `n_steps`, `batch_size`, `n_epochs`, `gamma`, `gae_lambda`, `clip_range`, ...), [`trainer`]
+//!   (Algorithm 1 with K environments on worker threads: [`Trainer`], [`TrainSetup`], progress
+//!   rows), [`checkpoint`] (checkpoints and policy files, atomic and checksummed), [`rng`] (the
+//!   seeds of a run's episodes, the saved generator states), [`error`].
 //! - `testing` (feature `testing`): a treadmill backend for learning tests without a physics
-//!   engine.
+//!   engine, and the fixtures of the crate's benches.
+//!
+//! # Inside
+//!
+//! The training internals are private modules: the MLP (`mlp/`: layout, forward and backward
+//! passes, the strided products, a fast `tanh`), the clipped Gaussian (`dist.rs`), the PPO loss and
+//! update (`ppo/`), Adam (`adam.rs`), the rollout buffer and GAE (`buffer.rs`: one segment of
+//! `n_steps` transitions per environment, filled in place by that environment's worker), the
+//! worker threads (`workers/`, whose `factory.rs` is the only code that calls the backend
+//! factory), observation normalisation and reward scaling (`normalizer.rs`, `reward_norm.rs`), and
+//! the records of a run that a checkpoint saves (`state.rs`). The dependencies run one way:
+//! `trainer` uses `workers`, `ppo`, `buffer` and `checkpoint`; `checkpoint` uses `state`, never
+//! `trainer`.
 //!
 //! # Design
 //!
-//! **Action convention** ([`dist`]). The Gaussian acts in a normalised space where `[-1, 1]` spans
+//! **Action convention**. The Gaussian acts in a normalised space where `[-1, 1]` spans
 //! the env's action range, as the authors' SB3 setup (`a = (x + 1) / 2` for the hierarchical
 //! space `[0, 1]^4`; the identity for the joint space `[-1, 1]^8`). Samples are clipped to
 //! `[-1, 1]` and rescaled; the deterministic action is the same map of the mean.
@@ -59,25 +73,26 @@
 
 pub use rat_core;
 
-pub mod adam;
-pub mod buffer;
+mod adam;
+mod buffer;
 pub mod checkpoint;
 pub mod config;
-pub mod dist;
+mod dist;
 pub mod error;
 pub mod gaussian;
-pub mod mlp;
-pub mod normalizer;
+mod mlp;
+mod normalizer;
 mod open_loop;
-pub mod ppo;
-pub mod reward_norm;
+mod ppo;
+mod reward_norm;
 pub mod rng;
 mod state;
 #[cfg(feature = "testing")]
 pub mod testing;
 pub mod trainer;
-pub mod workers;
+mod workers;
 
+pub use checkpoint::{Checkpoint, PolicyFile};
 pub use config::PpoConfig;
 pub use error::{CheckpointError, ConfigError, NetworkError, TrainError};
 pub use gaussian::GaussianMlp;

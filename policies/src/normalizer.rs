@@ -5,22 +5,15 @@
 //! statistics while it collects a rollout and while it updates on it (so the log-probabilities and
 //! values of a rollout are computed with one normalisation throughout), then merges that rollout's
 //! raw observations in a fixed order (environment 0 first, oldest step first).
-//!
-//! ```
-//! use rat_policies::config::ObsNormConfig;
-//! use rat_policies::normalizer::ObsNormalizer;
-//! let mut n = ObsNormalizer::new(2, ObsNormConfig { enabled: true, clip: 10.0, epsilon: 1e-8 });
-//! n.update(&[1.0, 10.0, 3.0, 30.0]).unwrap(); // two samples of dimension 2
-//! let mut out = [0.0; 2];
-//! n.normalize(&[2.0, 20.0], &mut out);
-//! assert!(out[0].abs() < 1e-3 && out[1].abs() < 1e-3);
-//! ```
 
 use crate::config::ObsNormConfig;
 use crate::error::NetworkError;
 use serde::{Deserialize, Serialize};
 
-/// Running mean and variance of observations, and the normalisation they define.
+/// Running mean and variance of observations, and the normalisation they define (part of a
+/// policy's [`PolicyState`](crate::gaussian::PolicyState)): running mean and variance merged with
+/// Chan's parallel formula, as SB3's `RunningMeanStd`, from mean 0, variance 1 and a count of
+/// `1e-4`; the trainer merges each rollout's raw observations after its update.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObsNormalizer {
@@ -35,11 +28,11 @@ pub struct ObsNormalizer {
 }
 
 /// Initial sample count, so the first batch all but replaces the prior (mean 0, variance 1).
-pub const INITIAL_COUNT: f64 = 1e-4;
+pub(crate) const INITIAL_COUNT: f64 = 1e-4;
 
 impl ObsNormalizer {
     /// A normaliser for `dim`-dimensional observations with no data yet.
-    pub fn new(dim: usize, config: ObsNormConfig) -> ObsNormalizer {
+    pub(crate) fn new(dim: usize, config: ObsNormConfig) -> ObsNormalizer {
         ObsNormalizer {
             config,
             mean: vec![0.0; dim],
@@ -72,7 +65,7 @@ impl ObsNormalizer {
     ///
     /// # Errors
     /// [`NetworkError::InputShape`] if the length is not a multiple of the dimension.
-    pub fn update(&mut self, samples: &[f64]) -> Result<(), NetworkError> {
+    pub(crate) fn update(&mut self, samples: &[f64]) -> Result<(), NetworkError> {
         let d = self.dim();
         if d == 0 || !samples.len().is_multiple_of(d) {
             return Err(NetworkError::InputShape {
@@ -126,6 +119,21 @@ mod tests {
             clip: 5.0,
             epsilon: 1e-8,
         }
+    }
+
+    #[test]
+    fn the_first_batch_all_but_replaces_the_prior() {
+        let mut n = ObsNormalizer::new(
+            2,
+            ObsNormConfig {
+                clip: 10.0,
+                ..cfg()
+            },
+        );
+        n.update(&[1.0, 10.0, 3.0, 30.0]).unwrap(); // two samples of dimension 2
+        let mut out = [0.0; 2];
+        n.normalize(&[2.0, 20.0], &mut out);
+        assert!(out[0].abs() < 1e-3 && out[1].abs() < 1e-3);
     }
 
     #[test]

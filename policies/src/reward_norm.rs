@@ -9,27 +9,14 @@
 //! across the K environments and scales each step's rewards with the statistics of that moment;
 //! here a whole collection is merged first and scaled with one factor, so that a buffer is scaled
 //! consistently and the result does not depend on how the workers interleave.
-//!
-//! ```
-//! use rat_policies::buffer::RolloutBuffer;
-//! use rat_policies::config::RewardNormConfig;
-//! use rat_policies::reward_norm::RewardScaler;
-//! let cfg = RewardNormConfig { enabled: true, clip: 10.0, epsilon: 1e-8 };
-//! let mut s = RewardScaler::new(cfg, 0.0, 1);
-//! // With gamma = 0 the return is the reward: the rewards end with unit standard deviation.
-//! let mut b = RolloutBuffer::new(1, 4, 1, 1);
-//! b.segments_mut()[0].rewards.copy_from_slice(&[2.0, -2.0, 2.0, -2.0]);
-//! s.scale(&mut b).unwrap();
-//! let r = &b.segments()[0].rewards;
-//! assert!((r[0] - 1.0).abs() < 1e-3 && (r[1] + 1.0).abs() < 1e-3);
-//! ```
 
 use crate::buffer::RolloutBuffer;
 use crate::config::RewardNormConfig;
 use crate::error::NetworkError;
 use serde::{Deserialize, Serialize};
 
-/// The running statistics and per-environment returns of reward scaling.
+/// The running statistics and per-environment returns of reward scaling (saved in a
+/// [`Checkpoint`](crate::checkpoint::Checkpoint) when `reward_norm` is enabled).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RewardScaler {
@@ -49,7 +36,7 @@ pub struct RewardScaler {
 
 impl RewardScaler {
     /// A scaler for `num_envs` environments with no data yet.
-    pub fn new(config: RewardNormConfig, gamma: f64, num_envs: usize) -> RewardScaler {
+    pub(crate) fn new(config: RewardNormConfig, gamma: f64, num_envs: usize) -> RewardScaler {
         RewardScaler {
             config,
             gamma,
@@ -61,7 +48,7 @@ impl RewardScaler {
     }
 
     /// The current scale factor `1 / sqrt(var + epsilon)`.
-    pub fn factor(&self) -> f64 {
+    pub(crate) fn factor(&self) -> f64 {
         1.0 / (self.var + self.config.epsilon).sqrt()
     }
 
@@ -71,7 +58,7 @@ impl RewardScaler {
     ///
     /// # Errors
     /// [`NetworkError::InputShape`] if the buffer has another number of environments.
-    pub fn scale(&mut self, buffer: &mut RolloutBuffer) -> Result<(), NetworkError> {
+    pub(crate) fn scale(&mut self, buffer: &mut RolloutBuffer) -> Result<(), NetworkError> {
         let k = self.returns.len();
         if buffer.num_envs() != k {
             return Err(NetworkError::InputShape {
@@ -171,6 +158,15 @@ mod tests {
         let mut b3 = buffer(3, &[0.0, 0.0, 0.0, 1.0, 0.0, 2.0], "....t.");
         s.scale(&mut b3).unwrap();
         assert_eq!(s.returns[1], 2.0);
+    }
+
+    #[test]
+    fn without_discount_the_rewards_end_with_unit_standard_deviation() {
+        let mut s = RewardScaler::new(cfg(), 0.0, 1);
+        let mut b = buffer(4, &[2.0, -2.0, 2.0, -2.0], "....");
+        s.scale(&mut b).unwrap();
+        let r = rewards(&b);
+        assert!((r[0] - 1.0).abs() < 1e-3 && (r[1] + 1.0).abs() < 1e-3);
     }
 
     #[test]

@@ -2,10 +2,12 @@
 //! checkpoints capture exactly.
 //!
 //! Every random draw of training comes from one of these streams, consumed in an order that depends
-//! only on the data (never on thread timing): stream [`STREAM_INIT`] initialises the networks,
-//! [`STREAM_SHUFFLE`] shuffles minibatches on the trainer thread, and stream `STREAM_ENV0 + k` samples
-//! the actions of environment `k` on its worker thread. Episode reset seeds are a pure function of
-//! (run seed, environment, episode number), see [`episode_seed`].
+//! only on the data (never on thread timing): stream 0 of the run seed initialises the networks,
+//! stream 1 shuffles minibatches on the trainer thread, and stream `16 + k` samples the actions of
+//! environment `k` on its worker thread (stream 2 is the sampler a
+//! [`GaussianMlp`](crate::GaussianMlp) acting stochastically through the `Policy` trait uses,
+//! outside training). Episode reset seeds are a pure function of (run seed, environment, episode
+//! number), see [`episode_seed`]. Generators are saved exactly as [`RngState`]s.
 //!
 //! The samplers are written here (Box-Muller, multiply-shift) rather than taken from a
 //! distributions crate so that their output is pinned by this crate's tests, whatever the versions
@@ -16,17 +18,17 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 /// Stream of the network initialisation.
-pub const STREAM_INIT: u64 = 0;
+pub(crate) const STREAM_INIT: u64 = 0;
 /// Stream of the minibatch shuffling.
-pub const STREAM_SHUFFLE: u64 = 1;
+pub(crate) const STREAM_SHUFFLE: u64 = 1;
 /// Stream of the sampler a [`GaussianMlp`](crate::GaussianMlp) uses when it acts stochastically
 /// through the `Policy` trait (outside training).
-pub const STREAM_ACT: u64 = 2;
+pub(crate) const STREAM_ACT: u64 = 2;
 /// Stream of environment 0's action noise; environment `k` uses `STREAM_ENV0 + k`.
-pub const STREAM_ENV0: u64 = 16;
+pub(crate) const STREAM_ENV0: u64 = 16;
 
 /// The generator of `stream` for the run `seed`.
-pub fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
+pub(crate) fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(stream);
     rng
@@ -34,13 +36,13 @@ pub fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
 
 /// A uniform draw in `(0, 1]` with 53 random bits.
 #[inline]
-pub fn uniform_open0(rng: &mut ChaCha8Rng) -> f64 {
+pub(crate) fn uniform_open0(rng: &mut ChaCha8Rng) -> f64 {
     ((rng.next_u64() >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
 /// A standard normal draw (Box-Muller; consumes two `u64`).
 #[inline]
-pub fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+pub(crate) fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
     let u1 = uniform_open0(rng);
     let u2 = uniform_open0(rng);
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
@@ -48,12 +50,12 @@ pub fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
 
 /// A uniform index in `0..n` (multiply-shift; `n` must be positive).
 #[inline]
-pub fn uniform_index(rng: &mut ChaCha8Rng, n: usize) -> usize {
+pub(crate) fn uniform_index(rng: &mut ChaCha8Rng, n: usize) -> usize {
     ((u128::from(rng.next_u64()) * n as u128) >> 64) as usize
 }
 
 /// Fisher-Yates shuffle of `items`.
-pub fn shuffle<T>(rng: &mut ChaCha8Rng, items: &mut [T]) {
+pub(crate) fn shuffle<T>(rng: &mut ChaCha8Rng, items: &mut [T]) {
     for i in (1..items.len()).rev() {
         let j = uniform_index(rng, i + 1);
         items.swap(i, j);
@@ -62,19 +64,23 @@ pub fn shuffle<T>(rng: &mut ChaCha8Rng, items: &mut [T]) {
 
 /// SplitMix64 finaliser: a bijective mix of 64 bits.
 #[inline]
-pub fn mix64(mut z: u64) -> u64 {
+pub(crate) fn mix64(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
 }
 
-/// The reset seed of episode `episode` of environment `env` in the run `seed`.
+/// The reset seed of episode `episode` (0-based) of environment `env` in the training run `seed`:
+/// resetting an env with it reproduces that training episode's start (its start noise and, with
+/// domain randomisation, after salting, its sampled robot).
 pub fn episode_seed(seed: u64, env: usize, episode: u64) -> u64 {
     mix64(mix64(mix64(seed) ^ env as u64) ^ episode)
 }
 
-/// The exact state of a ChaCha8 generator (key, stream, position), serialisable.
+/// The exact state of a ChaCha8 generator (key, stream, position), serialisable: how a
+/// [`Checkpoint`](crate::checkpoint::Checkpoint) saves the shuffling generator and each
+/// environment's action-noise generator.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RngState {
@@ -88,7 +94,7 @@ pub struct RngState {
 
 impl RngState {
     /// Captures `rng`.
-    pub fn capture(rng: &ChaCha8Rng) -> RngState {
+    pub(crate) fn capture(rng: &ChaCha8Rng) -> RngState {
         RngState {
             key: rng.get_seed().iter().map(|b| format!("{b:02x}")).collect(),
             stream: rng.get_stream(),
@@ -97,7 +103,7 @@ impl RngState {
     }
 
     /// The generator in this state, or `None` if a field is malformed.
-    pub fn restore(&self) -> Option<ChaCha8Rng> {
+    pub(crate) fn restore(&self) -> Option<ChaCha8Rng> {
         if self.key.len() != 64 || !self.key.is_ascii() {
             return None;
         }

@@ -39,11 +39,9 @@ use crate::buffer::{RolloutBuffer, Segment};
 use crate::error::{NetworkError, TrainError};
 use crate::gaussian::GaussianMlp;
 use crate::state::{EnvState, EpisodeRecord};
-use factory::{DynFactory, EnvBuilder};
+use factory::EnvBuilder;
 use rat_core::backend::PhysicsBackend;
-use rat_core::error::BackendError;
-use rat_core::randomization::DomainRandomization;
-use rat_core::spec::{EnvSpec, Scene};
+use rat_core::spec::Scene;
 use slot::{WorkerStart, worker_main};
 use std::marker::PhantomData;
 use std::sync::Arc;
@@ -53,15 +51,15 @@ use std::thread::JoinHandle;
 /// What happened in one environment during a collection, besides the transitions written into its
 /// segment.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Collected {
+pub(crate) struct Collected {
     /// Episodes finished during the collection.
-    pub episodes: Vec<EpisodeRecord>,
+    pub(crate) episodes: Vec<EpisodeRecord>,
     /// Physics steps simulated (settling after resets included).
-    pub physics_steps: u64,
+    pub(crate) physics_steps: u64,
     /// The environment's state after the collection.
-    pub state: EnvState,
+    pub(crate) state: EnvState,
     /// Wall-clock time the worker spent on the collection (s).
-    pub busy_seconds: f64,
+    pub(crate) busy_seconds: f64,
 }
 
 enum Command {
@@ -92,7 +90,7 @@ struct Worker {
 
 /// How the environments start.
 #[derive(Debug, Clone)]
-pub enum Start {
+pub(crate) enum Start {
     /// Fresh episodes (episode 0 of every environment).
     Fresh,
     /// The saved states of a checkpoint, one per environment.
@@ -101,18 +99,18 @@ pub enum Start {
 
 /// What a started pool reports.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Started {
+pub(crate) struct Started {
     /// Backend name (`PhysicsBackend::name`).
-    pub backend: String,
+    pub(crate) backend: String,
     /// Every environment's state.
-    pub states: Vec<EnvState>,
+    pub(crate) states: Vec<EnvState>,
     /// Physics steps simulated by fresh resets (0 when restoring: replayed steps were counted by
     /// the run that made the checkpoint).
-    pub physics_steps: u64,
+    pub(crate) physics_steps: u64,
 }
 
 /// K environments on K worker threads.
-pub struct EnvPool<B: PhysicsBackend + 'static> {
+pub(crate) struct EnvPool<B: PhysicsBackend + 'static> {
     workers: Vec<Worker>,
     _backend: PhantomData<fn() -> B>,
 }
@@ -127,70 +125,17 @@ impl<B: PhysicsBackend + 'static> std::fmt::Debug for EnvPool<B> {
 
 impl<B: PhysicsBackend + 'static> EnvPool<B> {
     /// Starts `num_envs` workers (the length of the states for [`Start::Restore`]); worker `k` builds
-    /// its backend with `factory(scene)`, its env with `env_spec`, and starts or restores its
-    /// episode. With `expected_backend`, a backend of another name is refused before anything is
-    /// replayed.
+    /// its env on `scene` with `builder` (see [`factory`]) and starts or restores its episode. With
+    /// `expected_backend`, a backend of another name is refused before anything is replayed.
     ///
     /// # Errors
-    /// [`TrainError::Backend`] if a factory fails, [`TrainError::Spec`] if the env cannot be built,
+    /// [`TrainError::Backend`] if a factory fails, [`TrainError::Spec`] if the env cannot be built
+    /// (or a randomised scene is invalid),
     /// [`CheckpointError::Mismatch`](crate::error::CheckpointError::Mismatch) for an unexpected
     /// backend, [`TrainError::Env`] if a reset fails, [`TrainError::ReplayMismatch`] if a restored
     /// episode does not replay to its saved observation, [`TrainError::WorkerDied`] if a worker
     /// panics.
-    pub fn start<F>(
-        factory: Arc<F>,
-        scene: &Scene,
-        env_spec: &EnvSpec,
-        seed: u64,
-        num_envs: usize,
-        expected_backend: Option<String>,
-        start: Start,
-    ) -> Result<(EnvPool<B>, Started), TrainError>
-    where
-        F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
-    {
-        Self::start_randomized(
-            factory,
-            scene,
-            env_spec,
-            DomainRandomization::default(),
-            seed,
-            num_envs,
-            expected_backend,
-            start,
-        )
-    }
-
-    /// [`EnvPool::start`] with domain randomisation: every episode's scene and IMU noise are
-    /// sampled from `randomization` with a salted episode seed, and its backend is rebuilt with
-    /// `factory` (see the [module docs](self)). The identity randomisation is [`EnvPool::start`].
-    ///
-    /// # Errors
-    /// As [`EnvPool::start`]; [`TrainError::Spec`] if a sampled scene is invalid.
-    #[allow(clippy::too_many_arguments)]
-    pub fn start_randomized<F>(
-        factory: Arc<F>,
-        scene: &Scene,
-        env_spec: &EnvSpec,
-        randomization: DomainRandomization,
-        seed: u64,
-        num_envs: usize,
-        expected_backend: Option<String>,
-        start: Start,
-    ) -> Result<(EnvPool<B>, Started), TrainError>
-    where
-        F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
-    {
-        let builder = EnvBuilder::new(
-            factory as Arc<DynFactory<B>>,
-            env_spec.clone(),
-            randomization,
-        )?;
-        Self::launch(builder, scene, seed, num_envs, expected_backend, start)
-    }
-
-    /// [`EnvPool::start_randomized`] with the factory, env spec and randomisation in `builder`.
-    pub(crate) fn launch(
+    pub(crate) fn start(
         builder: EnvBuilder<B>,
         scene: &Scene,
         seed: u64,
@@ -259,11 +204,6 @@ impl<B: PhysicsBackend + 'static> EnvPool<B> {
         Ok((pool, started))
     }
 
-    /// Number of environments.
-    pub fn num_envs(&self) -> usize {
-        self.workers.len()
-    }
-
     fn receive(&mut self, k: usize) -> Result<Reply, TrainError> {
         match self.workers[k].rx.recv() {
             Ok(r) => r,
@@ -284,7 +224,7 @@ impl<B: PhysicsBackend + 'static> EnvPool<B> {
     /// # Errors
     /// The first failing environment's [`TrainError`] (in environment order);
     /// [`TrainError::Network`] if the buffer has another number of environments than the pool.
-    pub fn collect(
+    pub(crate) fn collect(
         &mut self,
         policy: Arc<GaussianMlp>,
         buffer: &mut RolloutBuffer,
@@ -339,9 +279,9 @@ impl<B: PhysicsBackend + 'static> EnvPool<B> {
         match first_err {
             Some(e) => {
                 // Segments lost with a failed worker are replaced, so that the buffer keeps its shape.
-                let empty = buffer.empty_segment();
+                let (n_steps, empty) = (buffer.n_steps(), buffer.empty_segment());
                 for s in buffer.segments_mut() {
-                    if s.n_steps() != empty.n_steps() {
+                    if s.n_steps() != n_steps {
                         *s = empty.clone();
                     }
                 }

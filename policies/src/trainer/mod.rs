@@ -1,10 +1,11 @@
 //! The PPO trainer: Algorithm 1 of the paper with K parallel environments.
 //!
 //! Each [`iterate`](Trainer::iterate) is one pass of the algorithm's loop body until the buffer is
-//! full: the K workers collect `n_steps` transitions each with the current policy (the buffer
-//! `beta` of Algorithm 1 holds `n_steps * K`), GAE computes advantages and returns, PPO updates the
-//! policy ([`ppo::update`]), the observation normaliser merges the rollout, and the buffer is
-//! reused for the next collection.
+//! full: the K workers collect `n_steps` transitions each with the current policy, each into its
+//! environment's part of the buffer (the buffer `beta` of Algorithm 1 holds `n_steps * K`), GAE
+//! computes advantages and returns, PPO updates the policy (`n_epochs` passes of shuffled
+//! minibatches of `batch_size`, the clipped surrogate with `clip_range`), the observation
+//! normaliser merges the rollout, and the buffer is reused for the next collection.
 //!
 //! # Determinism
 //!
@@ -12,11 +13,11 @@
 //! comes from a stream derived from the seed ([`rng`](crate::rng)), every reduction runs in a fixed
 //! order (environments in index order, transitions in time order, minibatches in shuffled order),
 //! and the workers only exchange whole segments with the trainer. The update splits each
-//! minibatch over [`ppo::update_shards`]`(K, batch_size)` threads and adds their gradients in shard
-//! order, a function of K only. Results are bit-identical on the
-//! same machine and build; `matrixmultiply` picks its SIMD kernel from the CPU, so another CPU may
-//! round differently. A run resumed from a [`Checkpoint`] continues exactly as the uninterrupted run
-//! (the wall-clock columns aside).
+//! minibatch over `min(K, batch_size / 32)` threads (at least 1) and adds their gradients in shard
+//! order, a function of K only. Results are bit-identical on the same machine and build;
+//! `matrixmultiply` picks its SIMD kernel from the CPU, so another CPU may round differently. A run
+//! resumed from a [`Checkpoint`] continues exactly as the uninterrupted run (the wall-clock columns
+//! aside).
 //!
 //! ```no_run
 //! # use rat_policies::trainer::{TrainSetup, Trainer};
@@ -33,13 +34,19 @@
 //! # Ok(()) }
 //! ```
 
+mod progress;
+mod resume;
+
+pub use crate::ppo::UpdateStats;
+pub use crate::state::{Counters, ProgressRow};
+
 use crate::adam::Adam;
 use crate::buffer::RolloutBuffer;
 use crate::checkpoint::{Checkpoint, PolicyFile, TrainingInfo};
-use crate::config::{PpoConfig, differences};
-use crate::error::{CheckpointError, TrainError};
+use crate::config::PpoConfig;
+use crate::error::{ConfigError, TrainError};
 use crate::gaussian::GaussianMlp;
-use crate::ppo::{self, PpoScratch, UpdateStats};
+use crate::ppo::{self, PpoScratch};
 use crate::reward_norm::RewardScaler;
 use crate::rng::{RngState, STREAM_SHUFFLE, stream};
 use crate::state::{EnvState, EpisodeRecord};
@@ -52,8 +59,6 @@ use rat_core::spec::{EnvSpec, Scene};
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Instant;
-
-pub use crate::state::{Counters, ProgressRow};
 
 /// Finished episodes kept for the progress statistics (SB3's `stats_window_size`).
 pub const EPISODE_WINDOW: usize = 100;
@@ -108,18 +113,15 @@ fn check_setup(setup: &TrainSetup) -> Result<(), TrainError> {
     setup.env_spec.validate()?;
     setup.scene.terrain.validate()?;
     if setup.num_envs == 0 || setup.num_envs > 1024 {
-        return Err(crate::error::ConfigError::invalid(
-            "num_envs",
-            setup.num_envs,
-            "must lie in 1..=1024",
-        )
-        .into());
+        return Err(
+            ConfigError::invalid("num_envs", setup.num_envs, "must lie in 1..=1024").into(),
+        );
     }
     Ok(())
 }
 
 /// Starts the run's environments on the backends `factory` makes: where the factory enters the
-/// pool (the workers call it in [`factory`](crate::workers::factory), and nowhere else).
+/// pool. The workers call it in `workers/factory.rs` and nowhere else.
 fn start_pool<B, F>(
     setup: &TrainSetup,
     factory: F,
@@ -135,7 +137,7 @@ where
         setup.env_spec.clone(),
         setup.config.randomization,
     )?;
-    EnvPool::launch(
+    EnvPool::start(
         builder,
         &setup.scene,
         setup.seed,
@@ -150,8 +152,10 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
     /// building its backend with `factory`.
     ///
     /// # Errors
-    /// [`TrainError::Config`] / [`TrainError::Spec`] for an invalid setup, and the errors of
-    /// [`EnvPool::start`].
+    /// [`TrainError::Config`] / [`TrainError::Spec`] for an invalid setup; from the workers,
+    /// [`TrainError::Backend`] if the factory fails, [`TrainError::Spec`] if an env cannot be
+    /// built, [`TrainError::Env`] if a reset fails, [`TrainError::WorkerDied`] if a worker thread
+    /// cannot be started or panics.
     pub fn new<F>(setup: TrainSetup, factory: F) -> Result<Trainer<B>, TrainError>
     where
         F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
@@ -188,14 +192,17 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
     }
 
     /// Continues the run saved in `checkpoint`, which must have been made with the same `setup` and
-    /// the same backend. Every environment replays its episode in progress (see
-    /// [`workers`](crate::workers)).
+    /// the same backend. Every environment replays its episode in progress (its
+    /// [`EnvState`] holds every action since the episode's reset) and
+    /// checks that it reaches the saved observation.
     ///
     /// # Errors
-    /// [`CheckpointError::Mismatch`] (as [`TrainError::Checkpoint`]) naming the first field that
-    /// differs (seed, number of environments, action space, env spec, scene, a config key, the
-    /// backend); [`TrainError::ReplayMismatch`] if an episode does not replay; the errors of
-    /// [`EnvPool::start`].
+    /// [`CheckpointError::Mismatch`](crate::error::CheckpointError::Mismatch) (as
+    /// [`TrainError::Checkpoint`]) naming the first field that differs (seed, number of
+    /// environments, action space, a config key, env spec, terrain, scene, the backend);
+    /// [`CheckpointError::Inconsistent`](crate::error::CheckpointError::Inconsistent) for a policy
+    /// or generator state that does not fit; [`TrainError::ReplayMismatch`] if an episode does not
+    /// replay; the errors of [`new`](Self::new).
     pub fn resume<F>(
         checkpoint: Checkpoint,
         setup: TrainSetup,
@@ -205,85 +212,10 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         F: Fn(&Scene) -> Result<B, BackendError> + Send + Sync + 'static,
     {
         check_setup(&setup)?;
-        let mismatch = |field: &str, c: String, r: String| {
-            TrainError::Checkpoint(CheckpointError::Mismatch {
-                field: field.to_string(),
-                checkpoint: c,
-                requested: r,
-            })
-        };
         let ck = checkpoint;
-        if ck.seed != setup.seed {
-            return Err(mismatch(
-                "seed",
-                ck.seed.to_string(),
-                setup.seed.to_string(),
-            ));
-        }
-        if ck.num_envs != setup.num_envs {
-            return Err(mismatch(
-                "num_envs",
-                ck.num_envs.to_string(),
-                setup.num_envs.to_string(),
-            ));
-        }
-        if ck.env_spec.action_space != setup.env_spec.action_space {
-            return Err(mismatch(
-                "action_space",
-                ck.env_spec.action_space.name().into(),
-                setup.env_spec.action_space.name().into(),
-            ));
-        }
-        if let Some((field, a, b)) = ck.config.differences(&setup.config).into_iter().next() {
-            return Err(mismatch(&format!("config.{field}"), a, b));
-        }
-        let first_difference =
-            |prefix: &str, d: Vec<(String, String, String)>, fallback: &str| match d
-                .into_iter()
-                .next()
-            {
-                Some((field, a, b)) => mismatch(&format!("{prefix}.{field}"), a, b),
-                None => mismatch(
-                    prefix,
-                    format!("the checkpoint's {fallback}"),
-                    format!("a different {fallback}"),
-                ),
-            };
-        if ck.env_spec != setup.env_spec {
-            return Err(first_difference(
-                "env_spec",
-                differences(&ck.env_spec, &setup.env_spec),
-                "env spec",
-            ));
-        }
-        if ck.scene.terrain.name != setup.scene.terrain.name {
-            return Err(mismatch(
-                "terrain",
-                ck.scene.terrain.name.clone(),
-                setup.scene.terrain.name.clone(),
-            ));
-        }
-        if ck.scene != setup.scene {
-            return Err(first_difference(
-                "scene",
-                differences(&ck.scene, &setup.scene),
-                "scene",
-            ));
-        }
-        let policy = GaussianMlp::from_state(ck.policy).map_err(|e| {
-            TrainError::Checkpoint(CheckpointError::Inconsistent {
-                path: "<checkpoint>".into(),
-                field: format!("policy.{}", e.field),
-                reason: e.reason,
-            })
-        })?;
-        let shuffle = ck.shuffle_rng.restore().ok_or_else(|| {
-            TrainError::Checkpoint(CheckpointError::Inconsistent {
-                path: "<checkpoint>".into(),
-                field: "shuffle_rng".into(),
-                reason: "malformed generator state".into(),
-            })
-        })?;
+        resume::check_matches(&ck, &setup)?;
+        let policy = resume::policy(ck.policy)?;
+        let shuffle = resume::shuffle_rng(&ck.shuffle_rng)?;
         let (pool, started) = start_pool(
             &setup,
             factory,
@@ -407,53 +339,19 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
             }
         }
         self.env_states = reports.into_iter().map(|s| s.state).collect();
-        let row = self.row(&stats, collect_seconds, update_seconds);
+        let row = progress::row(
+            &self.recent,
+            self.counters,
+            self.wall_seconds(),
+            self.policy.mean_std(),
+            &stats,
+            collect_seconds,
+            update_seconds,
+        );
         self.counters.updates += 1;
         self.last_stats = Some(stats);
         self.history.push(row);
         Ok(self.history.last().expect("a row was just pushed"))
-    }
-
-    fn row(&self, s: &UpdateStats, collect_seconds: f64, update_seconds: f64) -> ProgressRow {
-        let eps: Vec<&EpisodeRecord> = self.recent.iter().collect();
-        let k = eps.len() as f64;
-        let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| {
-            if eps.is_empty() {
-                None
-            } else {
-                Some(eps.iter().map(|e| f(e)).sum::<f64>() / k)
-            }
-        };
-        let mean_return = mean(&|e| e.episode_return);
-        let std_return = mean_return.map(|m| {
-            (eps.iter()
-                .map(|e| (e.episode_return - m).powi(2))
-                .sum::<f64>()
-                / k)
-                .sqrt()
-        });
-        ProgressRow {
-            update: self.counters.updates,
-            rl_steps: self.counters.rl_steps,
-            physics_steps: self.counters.physics_steps,
-            episodes: self.counters.episodes,
-            wall_seconds: self.wall_seconds(),
-            mean_return,
-            std_return,
-            mean_distance_m: mean(&|e| e.distance_m),
-            mean_episode_length: mean(&|e| e.length as f64),
-            pass_rate: mean(&|e| f64::from(u8::from(e.passed))),
-            policy_std: self.policy.mean_std(),
-            policy_loss: s.policy_loss,
-            value_loss: s.value_loss,
-            entropy_loss: s.entropy_loss,
-            approx_kl: s.approx_kl,
-            clip_fraction: s.clip_fraction,
-            explained_variance: Some(s.explained_variance).filter(|v| v.is_finite()),
-            grad_norm: s.grad_norm,
-            collect_seconds,
-            update_seconds,
-        }
     }
 
     /// The run's complete state now (at an update boundary).

@@ -1,0 +1,79 @@
+//! Atomic file writes.
+
+use crate::error::CheckpointError;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Writes `bytes` to `path` atomically: temporary file in the same directory, `fsync`, rename,
+/// directory `fsync`. The previous content of `path` survives any interruption.
+///
+/// # Errors
+/// [`CheckpointError::Io`] naming the file that failed; the temporary file is removed.
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
+    let io = |p: &Path| {
+        let p = p.to_path_buf();
+        move |source| CheckpointError::Io { path: p, source }
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "file".into());
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+        f.write_all(bytes).map_err(io(&tmp))?;
+        f.sync_all().map_err(io(&tmp))?;
+        drop(f);
+        std::fs::rename(&tmp, path).map_err(io(path))?;
+        // Persist the rename itself. Some filesystems cannot sync a directory; the data is safe then
+        // as far as that filesystem allows.
+        if let Ok(d) = std::fs::File::open(&dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tempfile::tempdir;
+
+    #[test]
+    fn atomic_write_keeps_the_old_file_when_it_cannot_finish() {
+        let dir = tempdir().unwrap();
+        let p = dir.path().join("c.json");
+        atomic_write(&p, b"old").unwrap();
+        // A stale temporary file from a killed writer does not disturb the target.
+        std::fs::write(
+            dir.path()
+                .join(format!(".c.json.tmp-{}", std::process::id() + 1)),
+            b"partial",
+        )
+        .unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"old");
+        // Renaming over a directory fails: the old file is intact, no temporary file is left.
+        let blocked = dir.path().join("sub");
+        std::fs::create_dir(&blocked).unwrap();
+        std::fs::write(blocked.join("keep"), b"x").unwrap();
+        assert!(matches!(
+            atomic_write(&blocked, b"new"),
+            Err(CheckpointError::Io { .. })
+        ));
+        assert!(
+            !dir.path()
+                .join(format!(".sub.tmp-{}", std::process::id()))
+                .exists()
+        );
+        atomic_write(&p, b"new").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"new");
+    }
+}
