@@ -1,10 +1,11 @@
 //! The PPO trainer: Algorithm 1 of the paper with K parallel environments.
 //!
 //! Each [`iterate`](Trainer::iterate) is one pass of the algorithm's loop body until the buffer is
-//! full: the K workers collect `n_steps` transitions each with the current policy (the buffer
-//! `beta` of Algorithm 1 holds `n_steps * K`), GAE computes advantages and returns, PPO updates the
-//! policy ([`ppo::update`]), the observation normaliser merges the rollout, and the buffer is
-//! reused for the next collection.
+//! full: the K workers collect `n_steps` transitions each with the current policy, each into its
+//! environment's part of the buffer (the buffer `beta` of Algorithm 1 holds `n_steps * K`), GAE
+//! computes advantages and returns, PPO updates the policy (`n_epochs` passes of shuffled
+//! minibatches of `batch_size`, the clipped surrogate with `clip_range`), the observation
+//! normaliser merges the rollout, and the buffer is reused for the next collection.
 //!
 //! # Determinism
 //!
@@ -12,11 +13,11 @@
 //! comes from a stream derived from the seed ([`rng`](crate::rng)), every reduction runs in a fixed
 //! order (environments in index order, transitions in time order, minibatches in shuffled order),
 //! and the workers only exchange whole segments with the trainer. The update splits each
-//! minibatch over [`ppo::update_shards`]`(K, batch_size)` threads and adds their gradients in shard
-//! order, a function of K only. Results are bit-identical on the
-//! same machine and build; `matrixmultiply` picks its SIMD kernel from the CPU, so another CPU may
-//! round differently. A run resumed from a [`Checkpoint`] continues exactly as the uninterrupted run
-//! (the wall-clock columns aside).
+//! minibatch over `min(K, batch_size / 32)` threads (at least 1) and adds their gradients in shard
+//! order, a function of K only. Results are bit-identical on the same machine and build;
+//! `matrixmultiply` picks its SIMD kernel from the CPU, so another CPU may round differently. A run
+//! resumed from a [`Checkpoint`] continues exactly as the uninterrupted run (the wall-clock columns
+//! aside).
 //!
 //! ```no_run
 //! # use rat_policies::trainer::{TrainSetup, Trainer};
@@ -34,22 +35,29 @@
 //! # Ok(()) }
 //! ```
 
+mod progress;
+mod resume;
+
+pub use crate::ppo::UpdateStats;
+pub use crate::state::{Counters, ProgressRow};
+
 use crate::adam::Adam;
 use crate::buffer::RolloutBuffer;
 use crate::checkpoint::{Checkpoint, PolicyFile, TrainingInfo};
-use crate::config::{PpoConfig, differences};
-use crate::error::{CheckpointError, TrainError};
+use crate::config::PpoConfig;
+use crate::error::{ConfigError, TrainError};
 use crate::gaussian::GaussianMlp;
-use crate::ppo::{self, PpoScratch, UpdateStats};
+use crate::ppo::{self, PpoScratch};
 use crate::reward_norm::RewardScaler;
 use crate::rng::{RngState, STREAM_SHUFFLE, stream};
-use crate::workers::{EnvPool, EnvState, EpisodeRecord, Segment, Start};
+use crate::state::{EnvState, EpisodeRecord};
+use crate::workers::factory::EnvBuilder;
+use crate::workers::{EnvPool, Start, Started};
 use rand_chacha::ChaCha8Rng;
 use rat_core::backend::PhysicsBackend;
 use rat_core::error::BackendError;
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
-use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Instant;
@@ -70,99 +78,6 @@ pub struct TrainSetup {
     pub seed: u64,
     /// Parallel environments (worker threads), at least 1.
     pub num_envs: usize,
-}
-
-/// Progress counters.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Counters {
-    /// RL steps (transitions) collected, over all environments.
-    pub rl_steps: u64,
-    /// Physics steps simulated, settling after resets included.
-    pub physics_steps: u64,
-    /// PPO updates done.
-    pub updates: u64,
-    /// Episodes finished.
-    pub episodes: u64,
-}
-
-/// One row of `progress.csv`: the state after an update.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ProgressRow {
-    /// Update number (0-based).
-    pub update: u64,
-    /// RL steps so far.
-    pub rl_steps: u64,
-    /// Physics steps so far.
-    pub physics_steps: u64,
-    /// Episodes finished so far.
-    pub episodes: u64,
-    /// Wall-clock time of training so far (s).
-    pub wall_seconds: f64,
-    /// Mean return of the last (up to) 100 finished episodes; `None` before the first.
-    pub mean_return: Option<f64>,
-    /// Standard deviation of those returns.
-    pub std_return: Option<f64>,
-    /// Mean forward distance of those episodes (m).
-    pub mean_distance_m: Option<f64>,
-    /// Mean length of those episodes (RL steps).
-    pub mean_episode_length: Option<f64>,
-    /// Fraction of those episodes that crossed the finish line.
-    pub pass_rate: Option<f64>,
-    /// Mean standard deviation of the policy (normalised action space), after the update.
-    pub policy_std: f64,
-    /// Mean clipped-surrogate loss of the update.
-    pub policy_loss: f64,
-    /// Mean value loss.
-    pub value_loss: f64,
-    /// Mean entropy loss (minus the entropy, nats).
-    pub entropy_loss: f64,
-    /// Approximate KL divergence (last epoch).
-    pub approx_kl: f64,
-    /// Fraction of clipped ratios.
-    pub clip_fraction: f64,
-    /// Explained variance of the returns by the values (`None` for constant returns).
-    pub explained_variance: Option<f64>,
-    /// Mean gradient norm before clipping.
-    pub grad_norm: f64,
-    /// Wall-clock time of this update's collection (s).
-    pub collect_seconds: f64,
-    /// Wall-clock time of this update's optimisation (s).
-    pub update_seconds: f64,
-}
-
-impl ProgressRow {
-    /// The CSV header of [`to_csv`](Self::to_csv).
-    pub const CSV_HEADER: &'static str = "update,rl_steps,physics_steps,episodes,wall_seconds,mean_return,std_return,mean_distance_m,mean_episode_length,pass_rate,policy_std,policy_loss,value_loss,entropy_loss,approx_kl,clip_fraction,explained_variance,grad_norm,collect_seconds,update_seconds";
-
-    /// The row as CSV (empty fields for `None`).
-    pub fn to_csv(&self) -> String {
-        let o = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
-        format!(
-            "{},{},{},{},{:.3},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4}",
-            self.update,
-            self.rl_steps,
-            self.physics_steps,
-            self.episodes,
-            self.wall_seconds,
-            o(self.mean_return),
-            o(self.std_return),
-            o(self.mean_distance_m),
-            o(self.mean_episode_length),
-            o(self.pass_rate),
-            self.policy_std,
-            self.policy_loss,
-            self.value_loss,
-            self.entropy_loss,
-            self.approx_kl,
-            self.clip_fraction,
-            o(self.explained_variance),
-            self.grad_norm,
-            self.collect_seconds,
-            self.update_seconds
-        )
-    }
 }
 
 /// The PPO trainer over backend `B`.
@@ -200,14 +115,38 @@ fn check_setup(setup: &TrainSetup) -> Result<(), TrainError> {
     setup.env_spec.validate()?;
     setup.scene.terrain.validate()?;
     if setup.num_envs == 0 || setup.num_envs > 1024 {
-        return Err(crate::error::ConfigError::invalid(
-            "num_envs",
-            setup.num_envs,
-            "must lie in 1..=1024",
-        )
-        .into());
+        return Err(
+            ConfigError::invalid("num_envs", setup.num_envs, "must lie in 1..=1024").into(),
+        );
     }
     Ok(())
+}
+
+/// Starts the run's environments on the backends `factory` makes: where the factory enters the
+/// pool. The workers call it in `workers/factory.rs` and nowhere else.
+fn start_pool<B, F>(
+    setup: &TrainSetup,
+    factory: F,
+    expected_backend: Option<String>,
+    start: Start,
+) -> Result<(EnvPool<B>, Started), TrainError>
+where
+    B: PhysicsBackend + 'static,
+    F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
+{
+    let builder = EnvBuilder::new(
+        Arc::new(factory),
+        setup.env_spec.clone(),
+        setup.config.randomization,
+    )?;
+    EnvPool::start(
+        builder,
+        &setup.scene,
+        setup.seed,
+        setup.num_envs,
+        expected_backend,
+        start,
+    )
 }
 
 impl<B: PhysicsBackend + 'static> Trainer<B> {
@@ -215,8 +154,10 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
     /// building its backend with `factory`.
     ///
     /// # Errors
-    /// [`TrainError::Config`] / [`TrainError::Spec`] for an invalid setup, and the errors of
-    /// [`EnvPool::start`].
+    /// [`TrainError::Config`] / [`TrainError::Spec`] for an invalid setup; from the workers,
+    /// [`TrainError::Backend`] if the factory fails, [`TrainError::Spec`] if an env cannot be
+    /// built, [`TrainError::Env`] if a reset fails, [`TrainError::WorkerDied`] if a worker thread
+    /// cannot be started or panics.
     pub fn new<F>(setup: TrainSetup, factory: F) -> Result<Trainer<B>, TrainError>
     where
         F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
@@ -230,16 +171,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
             setup.seed,
         )?;
         let adam = Adam::new(policy.num_params(), c.adam);
-        let (pool, started) = EnvPool::start_randomized(
-            Arc::new(factory),
-            &setup.scene,
-            &setup.env_spec,
-            setup.config.randomization,
-            setup.seed,
-            setup.num_envs,
-            None,
-            Start::Fresh,
-        )?;
+        let (pool, started) = start_pool(&setup, factory, None, Start::Fresh)?;
         let counters = Counters {
             physics_steps: started.physics_steps,
             ..Counters::default()
@@ -262,14 +194,17 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
     }
 
     /// Continues the run saved in `checkpoint`, which must have been made with the same `setup` and
-    /// the same backend. Every environment replays its episode in progress (see
-    /// [`workers`](crate::workers)).
+    /// the same backend. Every environment replays its episode in progress (its
+    /// [`EnvState`] holds every action since the episode's reset) and
+    /// checks that it reaches the saved observation.
     ///
     /// # Errors
-    /// [`CheckpointError::Mismatch`] (as [`TrainError::Checkpoint`]) naming the first field that
-    /// differs (seed, number of environments, action space, env spec, scene, a config key, the
-    /// backend); [`TrainError::ReplayMismatch`] if an episode does not replay; the errors of
-    /// [`EnvPool::start`].
+    /// [`CheckpointError::Mismatch`](crate::error::CheckpointError::Mismatch) (as
+    /// [`TrainError::Checkpoint`]) naming the first field that differs (seed, number of
+    /// environments, action space, a config key, env spec, terrain, scene, the backend);
+    /// [`CheckpointError::Inconsistent`](crate::error::CheckpointError::Inconsistent) for a policy
+    /// or generator state that does not fit; [`TrainError::ReplayMismatch`] if an episode does not
+    /// replay; the errors of [`new`](Self::new).
     pub fn resume<F>(
         checkpoint: Checkpoint,
         setup: TrainSetup,
@@ -279,92 +214,13 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
     {
         check_setup(&setup)?;
-        let mismatch = |field: &str, c: String, r: String| {
-            TrainError::Checkpoint(CheckpointError::Mismatch {
-                field: field.to_string(),
-                checkpoint: c,
-                requested: r,
-            })
-        };
         let ck = checkpoint;
-        if ck.seed != setup.seed {
-            return Err(mismatch(
-                "seed",
-                ck.seed.to_string(),
-                setup.seed.to_string(),
-            ));
-        }
-        if ck.num_envs != setup.num_envs {
-            return Err(mismatch(
-                "num_envs",
-                ck.num_envs.to_string(),
-                setup.num_envs.to_string(),
-            ));
-        }
-        if ck.env_spec.action_space != setup.env_spec.action_space {
-            return Err(mismatch(
-                "action_space",
-                ck.env_spec.action_space.name().into(),
-                setup.env_spec.action_space.name().into(),
-            ));
-        }
-        if let Some((field, a, b)) = ck.config.differences(&setup.config).into_iter().next() {
-            return Err(mismatch(&format!("config.{field}"), a, b));
-        }
-        let first_difference =
-            |prefix: &str, d: Vec<(String, String, String)>, fallback: &str| match d
-                .into_iter()
-                .next()
-            {
-                Some((field, a, b)) => mismatch(&format!("{prefix}.{field}"), a, b),
-                None => mismatch(
-                    prefix,
-                    format!("the checkpoint's {fallback}"),
-                    format!("a different {fallback}"),
-                ),
-            };
-        if ck.env_spec != setup.env_spec {
-            return Err(first_difference(
-                "env_spec",
-                differences(&ck.env_spec, &setup.env_spec),
-                "env spec",
-            ));
-        }
-        if ck.scene.terrain.name != setup.scene.terrain.name {
-            return Err(mismatch(
-                "terrain",
-                ck.scene.terrain.name.clone(),
-                setup.scene.terrain.name.clone(),
-            ));
-        }
-        if ck.scene != setup.scene {
-            return Err(first_difference(
-                "scene",
-                differences(&ck.scene, &setup.scene),
-                "scene",
-            ));
-        }
-        let policy = GaussianMlp::from_state(ck.policy).map_err(|e| {
-            TrainError::Checkpoint(CheckpointError::Inconsistent {
-                path: "<checkpoint>".into(),
-                field: format!("policy.{}", e.field),
-                reason: e.reason,
-            })
-        })?;
-        let shuffle = ck.shuffle_rng.restore().ok_or_else(|| {
-            TrainError::Checkpoint(CheckpointError::Inconsistent {
-                path: "<checkpoint>".into(),
-                field: "shuffle_rng".into(),
-                reason: "malformed generator state".into(),
-            })
-        })?;
-        let (pool, started) = EnvPool::start_randomized(
-            Arc::new(factory),
-            &setup.scene,
-            &setup.env_spec,
-            setup.config.randomization,
-            setup.seed,
-            setup.num_envs,
+        resume::check_matches(&ck, &setup)?;
+        let policy = resume::policy(ck.policy)?;
+        let shuffle = resume::shuffle_rng(&ck.shuffle_rng)?;
+        let (pool, started) = start_pool(
+            &setup,
+            factory,
             Some(ck.backend.clone()),
             Start::Restore(ck.envs),
         )?;
@@ -441,19 +297,11 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         let t0 = Instant::now();
         let snapshot = Arc::new(self.policy.clone());
         let n = self.setup.config.n_steps;
-        let segments = self.pool.collect(snapshot, n)?;
+        let reports = self.pool.collect(snapshot, &mut self.buffer)?;
         let collect_seconds = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        self.fill_buffer(&segments);
         if let Some(scaler) = self.reward_scaler.as_mut() {
-            let done: Vec<bool> = self
-                .buffer
-                .terminated
-                .iter()
-                .zip(&self.buffer.truncated)
-                .map(|(a, b)| *a || *b)
-                .collect();
-            scaler.scale(&mut self.buffer.rewards, &done, n)?;
+            scaler.scale(&mut self.buffer)?;
         }
         let c = &self.setup.config;
         self.buffer.compute_gae(c.gamma, c.gae_lambda);
@@ -471,7 +319,9 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
                 shards,
             },
         )?;
-        let raw: Vec<f64> = segments
+        let raw: Vec<f64> = self
+            .buffer
+            .segments()
             .iter()
             .flat_map(|s| s.raw_obs.iter().copied())
             .collect();
@@ -479,7 +329,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         let update_seconds = t1.elapsed().as_secs_f64();
 
         self.counters.rl_steps += (n * self.setup.num_envs) as u64;
-        for s in &segments {
+        for s in &reports {
             self.counters.physics_steps += s.physics_steps;
             self.counters.episodes += s.episodes.len() as u64;
             self.busy_seconds += s.busy_seconds;
@@ -490,75 +340,20 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
                 self.recent.push_back(e.clone());
             }
         }
-        self.env_states = segments.into_iter().map(|s| s.state).collect();
-        let row = self.row(&stats, collect_seconds, update_seconds);
+        self.env_states = reports.into_iter().map(|s| s.state).collect();
+        let row = progress::row(
+            &self.recent,
+            self.counters,
+            self.wall_seconds(),
+            self.policy.mean_std(),
+            &stats,
+            collect_seconds,
+            update_seconds,
+        );
         self.counters.updates += 1;
         self.last_stats = Some(stats);
         self.history.push(row);
         Ok(self.history.last().expect("a row was just pushed"))
-    }
-
-    fn fill_buffer(&mut self, segments: &[Segment]) {
-        let (n, od, ad) = (
-            self.setup.config.n_steps,
-            self.buffer.obs_dim(),
-            self.buffer.act_dim(),
-        );
-        let b = &mut self.buffer;
-        for (e, s) in segments.iter().enumerate() {
-            let i = e * n;
-            b.obs[i * od..(i + n) * od].copy_from_slice(&s.obs);
-            b.actions[i * ad..(i + n) * ad].copy_from_slice(&s.actions);
-            b.log_probs[i..i + n].copy_from_slice(&s.log_probs);
-            b.values[i..i + n].copy_from_slice(&s.values);
-            b.rewards[i..i + n].copy_from_slice(&s.rewards);
-            b.terminated[i..i + n].copy_from_slice(&s.terminated);
-            b.truncated[i..i + n].copy_from_slice(&s.truncated);
-            b.terminal_values[i..i + n].copy_from_slice(&s.terminal_values);
-            b.last_values[e] = s.last_value;
-        }
-    }
-
-    fn row(&self, s: &UpdateStats, collect_seconds: f64, update_seconds: f64) -> ProgressRow {
-        let eps: Vec<&EpisodeRecord> = self.recent.iter().collect();
-        let k = eps.len() as f64;
-        let mean = |f: &dyn Fn(&EpisodeRecord) -> f64| {
-            if eps.is_empty() {
-                None
-            } else {
-                Some(eps.iter().map(|e| f(e)).sum::<f64>() / k)
-            }
-        };
-        let mean_return = mean(&|e| e.episode_return);
-        let std_return = mean_return.map(|m| {
-            (eps.iter()
-                .map(|e| (e.episode_return - m).powi(2))
-                .sum::<f64>()
-                / k)
-                .sqrt()
-        });
-        ProgressRow {
-            update: self.counters.updates,
-            rl_steps: self.counters.rl_steps,
-            physics_steps: self.counters.physics_steps,
-            episodes: self.counters.episodes,
-            wall_seconds: self.wall_seconds(),
-            mean_return,
-            std_return,
-            mean_distance_m: mean(&|e| e.distance_m),
-            mean_episode_length: mean(&|e| e.length as f64),
-            pass_rate: mean(&|e| f64::from(u8::from(e.passed))),
-            policy_std: self.policy.mean_std(),
-            policy_loss: s.policy_loss,
-            value_loss: s.value_loss,
-            entropy_loss: s.entropy_loss,
-            approx_kl: s.approx_kl,
-            clip_fraction: s.clip_fraction,
-            explained_variance: Some(s.explained_variance).filter(|v| v.is_finite()),
-            grad_norm: s.grad_norm,
-            collect_seconds,
-            update_seconds,
-        }
     }
 
     /// The run's complete state now (at an update boundary).
