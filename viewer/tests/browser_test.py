@@ -1,0 +1,425 @@
+#!/usr/bin/env python3
+"""Browser test of the replay page in headless Chromium (Debian's package), plain Python 3.
+
+    python3 viewer/tests/browser_test.py --page PAGE.html --recording REC.json \
+        [--template viewer/replay.html] [--screenshot OUT.png] [--report OUT.json]
+
+PAGE is a page made from the template with REC substituted (viewer/tools/make_sample.py makes
+both). Chromium is driven over the DevTools protocol on a pipe (cdp.py). Checks, each printed as
+"ok"/"FAIL":
+  - the page loads from file:// with WebGL 2 on SwiftShader, no console error, exception or WebGL
+    error, and no request but the page itself;
+  - under a fixed camera, the trunk of each engine (found in the screenshot by its engine colour)
+    is drawn where the recorded pose projects, and moves between slider times by the recorded
+    distance under the known projection (side-by-side viewports);
+  - the time slider element (mouse click, arrow key, input event) moves the time and the picture;
+  - in the overlay the ghost trunks separate on screen as the recorded positions separate;
+  - the playback over ~3 s at 1x shows the recorded frame rate within 10 %;
+  - the bare template (no recording) says so without errors.
+The recording is decoded here independently of the page's JavaScript.
+"""
+
+import argparse
+import base64
+import json
+import math
+import os
+import pathlib
+import struct
+import sys
+import time
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import cdp  # noqa: E402
+
+WIDTH, HEIGHT = 1280, 800
+# Warnings that SwiftShader's GL driver prints about its own speed (screenshots read pixels back).
+BENIGN_LOG = ("GL Driver Message (OpenGL, Performance",)
+WEBGL_ERROR_WORDS = ("INVALID_ENUM", "INVALID_VALUE", "INVALID_OPERATION", "INVALID_FRAMEBUFFER", "OUT_OF_MEMORY", "WebGL: ", "CONTEXT_LOST")
+
+
+class Failed(Exception):
+    pass
+
+
+class Checks:
+    def __init__(self):
+        self.failures = []
+        self.passed = 0
+
+    def check(self, ok, what):
+        print(("ok    " if ok else "FAIL  ") + what, flush=True)
+        if ok:
+            self.passed += 1
+        else:
+            self.failures.append(what)
+        return ok
+
+
+# -- the recording, decoded here ------------------------------------------------------------------
+def decode_array(v):
+    if isinstance(v, list):
+        return [float(x) for x in v]
+    fmt = {"f32": "f", "f64": "d", "i8": "b", "u8": "B", "i16": "h", "u16": "H", "i32": "i", "u32": "I"}[v["dtype"]]
+    raw = base64.b64decode(v["b64"])
+    n = len(raw) // struct.calcsize(fmt)
+    vals = struct.unpack(f"<{n}{fmt}", raw)
+    s = v.get("scale", 1)
+    return [x * s for x in vals] if s != 1 else list(vals)
+
+
+class Recording:
+    def __init__(self, path):
+        rec = json.loads(pathlib.Path(path).read_text())
+        self.fps = rec["meta"]["frame_rate_hz"]
+        self.nb = len(rec["model"]["bodies"])
+        self.trunk = rec["model"].get("trunk_body", 0)
+        self.runs = []
+        for r in rec["runs"]:
+            self.runs.append({"engine": r["engine"], "times": decode_array(r["frame_times"]), "pos": decode_array(r["body_pos"])})
+
+    def trunk_pos(self, run, k):
+        r = self.runs[run]
+        k = min(k, len(r["times"]) - 1)
+        o = (k * self.nb + self.trunk) * 3
+        return r["pos"][o : o + 3]
+
+
+# -- the camera, computed here from the parameters the test sets -------------------------------------
+def eye_of(cam):
+    az, el, d, t = math.radians(cam["azimuth_deg"]), math.radians(cam["elevation_deg"]), cam["distance"], cam["target"]
+    return [t[0] + d * math.cos(el) * math.cos(az), t[1] + d * math.cos(el) * math.sin(az), t[2] + d * math.sin(el)]
+
+
+def project(cam, vp, p):
+    """Pixel (CSS px in the page) of world point p under the orbit camera cam in viewport vp."""
+    eye = eye_of(cam)
+    f = [cam["target"][i] - eye[i] for i in range(3)]
+    n = math.sqrt(sum(c * c for c in f))
+    f = [c / n for c in f]
+    up = [0.0, 0.0, 1.0]
+    s = [f[1] * up[2] - f[2] * up[1], f[2] * up[0] - f[0] * up[2], f[0] * up[1] - f[1] * up[0]]
+    n = math.sqrt(sum(c * c for c in s))
+    s = [c / n for c in s]
+    u = [s[1] * f[2] - s[2] * f[1], s[2] * f[0] - s[0] * f[2], s[0] * f[1] - s[1] * f[0]]
+    d = [p[i] - eye[i] for i in range(3)]
+    xc, yc, zc = (sum(d[i] * a[i] for i in range(3)) for a in (s, u, f))
+    t = math.tan(math.radians(cam["fovy_deg"]) / 2)
+    aspect = vp["w"] / vp["h"]
+    nx, ny = xc / zc / t / aspect, yc / zc / t
+    return vp["x"] + (nx + 1) / 2 * vp["w"], vp["y"] + (1 - ny) / 2 * vp["h"]
+
+
+# -- pixels ------------------------------------------------------------------------------------------
+def hue_of(hexcolor):
+    r, g, b = (int(hexcolor[i : i + 2], 16) for i in (1, 3, 5))
+    return hue(r, g, b)
+
+
+def hue(r, g, b):
+    mx, mn = max(r, g, b), min(r, g, b)
+    c = mx - mn
+    if c == 0:
+        return 0.0
+    if mx == r:
+        h = ((g - b) / c) % 6
+    elif mx == g:
+        h = (b - r) / c + 2
+    else:
+        h = (r - g) / c + 4
+    return 60.0 * h
+
+
+def centroids(img, rect, hues, min_chroma=24, tol=13.0):
+    """Per target hue: (pixel count, centroid x, centroid y) of the pixels in rect of that hue."""
+    x0, y0 = max(0, int(rect["x"])), max(0, int(rect["y"]))
+    x1, y1 = min(img.width, int(rect["x"] + rect["w"])), min(img.height, int(rect["y"] + rect["h"]))
+    acc = [[0, 0.0, 0.0] for _ in hues]
+    ch = img.channels
+    for y in range(y0, y1):
+        row = img.rows[y]
+        for x in range(x0, x1):
+            o = x * ch
+            r, g, b = row[o], row[o + 1], row[o + 2]
+            mx = r if r > g else g
+            if b > mx:
+                mx = b
+            mn = r if r < g else g
+            if b < mn:
+                mn = b
+            if mx - mn < min_chroma:
+                continue
+            h = hue(r, g, b)
+            for i, th in enumerate(hues):
+                dh = abs(h - th)
+                if dh > 180:
+                    dh = 360 - dh
+                if dh <= tol:
+                    a = acc[i]
+                    a[0] += 1
+                    a[1] += x + 0.5
+                    a[2] += y + 0.5
+                    break
+    return [(n, sx / n, sy / n) if n else (0, float("nan"), float("nan")) for n, sx, sy in acc]
+
+
+# -- the test ----------------------------------------------------------------------------------------
+class Session:
+    def __init__(self, chromium, log_path):
+        self.browser = cdp.Browser(chromium, log_path=log_path)
+        self.page = cdp.Page(self.browser)
+        for d in ("Page.enable", "Runtime.enable", "Log.enable", "Network.enable"):
+            self.page.send(d)
+        self.page.send("Emulation.setDeviceMetricsOverride", {"width": WIDTH, "height": HEIGHT, "deviceScaleFactor": 1, "mobile": False})
+
+    def open(self, url, timeout=30.0):
+        start = len(self.browser.events)
+        self.page.send("Page.navigate", {"url": url})
+        self.browser.wait_event("Page.loadEventFired", self.page.session, timeout=timeout, start=start)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.page.eval("!!(window.ratReplay)"):
+                return self.page.eval("window.ratReplay.ready === true")
+            time.sleep(0.05)
+        raise Failed("window.ratReplay never appeared")
+
+    def js(self, expr):
+        return self.page.eval(expr)
+
+    def shot(self):
+        self.js("ratReplay.nextFrame()")
+        png = self.page.screenshot_png()
+        return png, cdp.decode_png(png)
+
+    def close(self):
+        self.browser.close()
+
+
+def console_problems(page):
+    errors, warnings = [], []
+    for m, p in ((m, p) for s, m, p in page.b.events if s == page.session):
+        if m == "Runtime.consoleAPICalled":
+            text = " ".join(str(a.get("value", a.get("description", ""))) for a in p.get("args", []))
+            if p["type"] in ("error", "assert"):
+                errors.append(f"console.{p['type']}: {text}")
+            elif p["type"] == "warning":
+                warnings.append(f"console.warn: {text}")
+        elif m == "Runtime.exceptionThrown":
+            d = p["exceptionDetails"]
+            errors.append("exception: " + (d.get("exception", {}).get("description") or d.get("text", "")))
+        elif m == "Log.entryAdded":
+            e = p["entry"]
+            text = e.get("text", "")
+            if any(b in text for b in BENIGN_LOG):
+                continue
+            if e["level"] == "error" or any(w in text for w in WEBGL_ERROR_WORDS):
+                errors.append(f"log {e['level']} ({e.get('source')}): {text}")
+            elif e["level"] == "warning":
+                warnings.append(f"log warning ({e.get('source')}): {text}")
+    return errors, warnings
+
+
+def requests_seen(page):
+    return [p["request"]["url"] for s, m, p in page.b.events if s == page.session and m == "Network.requestWillBeSent"]
+
+
+def run(args):
+    c = Checks()
+    t_start = time.monotonic()
+    rec = Recording(args.recording)
+    page_path = pathlib.Path(args.page).resolve()
+    url = page_path.as_uri()
+    size = page_path.stat().st_size
+    report = {"page": str(page_path), "page_bytes": size}
+    c.check(size < 5_000_000, f"page size {size / 1e6:.2f} MB < 5 MB")
+
+    sess = Session(args.chromium, args.browser_log)
+    try:
+        ready = sess.open(url)
+        c.check(ready, "page loaded from file:// and window.ratReplay.ready")
+        if not ready:
+            raise Failed("the page did not get ready: " + json.dumps(sess.js("window.ratReplay.error")))
+        st = sess.js("ratReplay.stats()")
+        report["gl_renderer"] = st["gl_renderer"]
+        c.check("WebGL 2" in st["gl_version"], f"WebGL: {st['gl_version']} on {st['gl_renderer']}")
+        info = sess.js("ratReplay.info()")
+        runs = info["runs"]
+        c.check(len(runs) == len(rec.runs) and all(r["frames"] == len(rr["times"]) for r, rr in zip(runs, rec.runs)),
+                f"{len(runs)} runs, {[r['frames'] for r in runs]} frames, {info['bodies']} bodies, as recorded")
+        hues = [hue_of(r["color"]) for r in runs]
+        n_runs = len(runs)
+
+        # 1. Fixed camera, side by side: each trunk where its recorded pose projects.
+        cam = {"target": [0.3, 0.0, 0.05], "distance": 1.0, "azimuth_deg": -90.0, "elevation_deg": 12.0, "fovy_deg": 40.0}
+        sess.js(f"ratReplay.setMode('side'); ratReplay.setCamera('fixed', {json.dumps(cam)})")
+        frames = [30, 60, 90]
+        seen = {}
+        for k in frames:
+            s = sess.js(f"ratReplay.seekFrame({k})")
+            c.check(s["frame"] == k and abs(s["time"] - k / rec.fps) < 1e-6, f"seekFrame({k}) -> frame {s['frame']}, t {s['time']:.4f} s")
+            for i in range(n_runs):
+                want = rec.trunk_pos(i, k)
+                got = s["runs"][i]["trunk_pos"]
+                c.check(max(abs(a - b) for a, b in zip(want, got)) < 1e-5, f"  run {i} trunk at frame {k}: page {fmt3(got)} = recorded {fmt3(want)}")
+            png, img = sess.shot()
+            vps = s["viewports"]
+            c.check(len(vps) == n_runs, f"  side by side: {len(vps)} viewports")
+            for vp in vps:
+                i = vp["run"]
+                n, cx, cy = centroids(img, vp, [hues[i]])[0]
+                ex, ey = project(cam, vp, rec.trunk_pos(i, k))
+                seen[(i, k)] = (cx, cy, ex, ey)
+                err = math.hypot(cx - ex, cy - ey)
+                c.check(n > 300 and err < args.abs_px, f"  {runs[i]['engine']}: trunk pixels {n}, centroid ({cx:.1f}, {cy:.1f}) vs projected ({ex:.1f}, {ey:.1f}): {err:.1f} px")
+        moves = []
+        for i in range(n_runs):
+            for a, b in zip(frames, frames[1:]):
+                ca, cb = seen[(i, a)], seen[(i, b)]
+                dpix = (cb[0] - ca[0], cb[1] - ca[1])
+                dexp = (cb[2] - ca[2], cb[3] - ca[3])
+                dm = [rec.trunk_pos(i, b)[j] - rec.trunk_pos(i, a)[j] for j in range(3)]
+                err = math.hypot(dpix[0] - dexp[0], dpix[1] - dexp[1])
+                moves.append(err)
+                c.check(err < args.rel_px and math.hypot(*dexp) > 30,
+                        f"  {runs[i]['engine']} frames {a}->{b}: moved {dm[0] * 1000:.1f} mm -> {dpix[0]:.1f} px on screen, projection says {dexp[0]:.1f} px (error {err:.1f} px)")
+        report["side_move_error_px_max"] = max(moves) if moves else None
+
+        # 2. The slider element: mouse click, arrow key and an input event.
+        rect = sess.js("(() => { const r = document.getElementById('slider').getBoundingClientRect(); return {x: r.left, y: r.top, w: r.width, h: r.height}; })()")
+        nframes = sess.js("ratReplay.state().frames")
+        for frac in (0.25, 0.6):
+            x, y = rect["x"] + frac * rect["w"], rect["y"] + rect["h"] / 2
+            for typ in ("mousePressed", "mouseReleased"):
+                sess.page.send("Input.dispatchMouseEvent", {"type": typ, "x": x, "y": y, "button": "left", "clickCount": 1})
+            s = sess.js("ratReplay.state()")
+            want = frac * (nframes - 1)
+            c.check(abs(s["frame"] - want) <= 0.04 * nframes, f"slider click at {frac:.0%}: frame {s['frame']} (about {want:.0f}), t {s['time']:.2f} s")
+        before = sess.js("ratReplay.state().frame")
+        for typ in ("keyDown", "keyUp"):
+            sess.page.send("Input.dispatchKeyEvent", {"type": typ, "key": "ArrowRight", "code": "ArrowRight", "windowsVirtualKeyCode": 39})
+        after = sess.js("ratReplay.state().frame")
+        c.check(after == before + 1, f"slider ArrowRight: frame {before} -> {after}")
+        k = 75
+        s = sess.js(f"(() => {{ const el = document.getElementById('slider'); el.value = {k}; el.dispatchEvent(new Event('input', {{bubbles: true}})); return ratReplay.state(); }})()")
+        c.check(s["frame"] == k and str(sess.js("document.getElementById('slider').value")) == str(k), f"slider input event to {k}: frame {s['frame']}, time {s['time']:.3f} s")
+        png, img = sess.shot()
+        vp = s["viewports"][0]
+        n, cx, cy = centroids(img, vp, [hues[0]])[0]
+        ex, ey = project(cam, vp, rec.trunk_pos(0, k))
+        ca = seen[(0, 60)]
+        c.check(abs((cx - ca[0]) - (ex - ca[2])) < args.rel_px, f"  after the slider: {runs[0]['engine']} trunk at x {cx:.1f} px, projection {ex:.1f} px (moved {cx - ca[0]:.1f} px since frame 60)")
+
+        # 3. Overlay: ghosts separate on screen as the recorded positions separate.
+        if n_runs > 1:
+            sess.js("ratReplay.setMode('overlay'); ratReplay.setFocus(0)")
+            seps = {}
+            for k in (int(6 * rec.fps), int(12 * rec.fps)):
+                xs = [rec.trunk_pos(i, k)[0] for i in range(n_runs)]
+                ocam = {"target": [sum(xs) / n_runs, 0.0, 0.05], "distance": 1.6, "azimuth_deg": -90.0, "elevation_deg": 14.0, "fovy_deg": 40.0}
+                ocam["distance"] = max(1.6, (max(xs) - min(xs) + 0.5) / (2 * math.tan(math.radians(20)) * 2.3))
+                sess.js(f"ratReplay.setCamera('fixed', {json.dumps(ocam)})")
+                s = sess.js(f"ratReplay.seekFrame({k})")
+                png, img = sess.shot()
+                vp = s["viewports"][0]
+                found = centroids(img, vp, hues, min_chroma=20)
+                pts = []
+                for i, (n, cx, cy) in enumerate(found):
+                    ex, ey = project(ocam, vp, rec.trunk_pos(i, k))
+                    kind = "solid" if i == 0 else "ghost"
+                    c.check(n > 80 and math.hypot(cx - ex, cy - ey) < args.abs_px,
+                            f"overlay t {k / rec.fps:.1f} s {runs[i]['engine']} ({kind}): {n} px at ({cx:.1f}, {cy:.1f}), projected ({ex:.1f}, {ey:.1f})")
+                    pts.append((cx, ex))
+                for i in range(1, n_runs):
+                    dpix, dexp = pts[0][0] - pts[i][0], pts[0][1] - pts[i][1]
+                    seps[(i, k)] = dpix
+                    dm = rec.trunk_pos(0, k)[0] - rec.trunk_pos(i, k)[0]
+                    c.check(abs(dpix - dexp) < args.rel_px and abs(dexp) > 20,
+                            f"  {runs[0]['engine']} ahead of {runs[i]['engine']} by {dm * 1000:.0f} mm: {dpix:.1f} px on screen, {dexp:.1f} px projected")
+            if len(seps) >= 2:
+                ks = sorted({k for _, k in seps})
+                for i in range(1, n_runs):
+                    d0 = rec.trunk_pos(0, ks[0])[0] - rec.trunk_pos(i, ks[0])[0]
+                    d1 = rec.trunk_pos(0, ks[1])[0] - rec.trunk_pos(i, ks[1])[0]
+                    s0, s1 = seps[(i, ks[0])], seps[(i, ks[1])]
+                    c.check((abs(s1) > abs(s0)) == (abs(d1) > abs(d0)),
+                            f"  separation {runs[0]['engine']}-{runs[i]['engine']}: {d0 * 1000:.0f} -> {d1 * 1000:.0f} mm recorded, {s0:.1f} -> {s1:.1f} px on screen")
+
+        # 4. Playback at the recorded frame rate.
+        sess.js("ratReplay.setMode('side'); ratReplay.setCamera('follow'); ratReplay.setSpeed(1); ratReplay.seek(0)")
+        sess.js("ratReplay.resetStats(); ratReplay.play()")
+        w0 = time.monotonic()
+        t0 = sess.js("ratReplay.state().time")
+        time.sleep(args.play_s)
+        st = sess.js("ratReplay.stats()")
+        t1 = sess.js("ratReplay.state().time")
+        w1 = time.monotonic()
+        sess.js("ratReplay.pause()")
+        fps = rec.fps
+        report["playback"] = st
+        c.check(st["elapsed_s"] > 0.8 * args.play_s, f"played {st['elapsed_s']:.2f} s, {st['draws']} draws ({st['render_fps']:.1f} draws/s, {st['cpu_ms_per_draw']:.1f} ms script per draw)")
+        c.check(abs(st["playback_fps"] - fps) <= 0.1 * fps, f"playback: {st['playback_fps']:.1f} recorded frames shown per second (recorded {fps:g} fps, {st['frames_skipped']} skipped)")
+        c.check(abs(st["advance_fps"] - fps) <= 0.1 * fps, f"playback clock: {st['advance_fps']:.1f} frames advanced per second")
+        rate = (t1 - t0) / (w1 - w0)
+        c.check(abs(rate - 1) <= 0.1, f"page time advanced {t1 - t0:.2f} s in {w1 - w0:.2f} s of wall time (x{rate:.3f})")
+
+        # 5. The screenshot for the README.
+        sess.js("ratReplay.setMode('side'); ratReplay.setCamera('follow'); ratReplay.seek(5.0)")
+        png, img = sess.shot()
+        if args.screenshot:
+            pathlib.Path(args.screenshot).write_bytes(png)
+            print(f"saved {args.screenshot}")
+        c.check(sess.js("ratReplay.glError()") == 0, "no WebGL error pending")
+
+        # 6. The bare template.
+        if args.template:
+            ready = sess.open(pathlib.Path(args.template).resolve().as_uri())
+            msg = sess.js("document.getElementById('message').textContent")
+            c.check(not ready and "without a recording" in msg, f"bare template: {msg[:60]!r}...")
+
+        errors, warnings = console_problems(sess.page)
+        for w in warnings:
+            print("      (warning) " + w)
+        c.check(not errors, "no console errors" + ("".join("\n        " + e for e in errors)))
+        allowed = {url, pathlib.Path(args.template).resolve().as_uri() if args.template else url, "about:blank"}
+        reqs = requests_seen(sess.page)
+        other = [u for u in reqs if u.split("#")[0] not in allowed]
+        c.check(not other, f"no network requests: {len(reqs)} requests, all the page's own file" + "".join("\n        " + u for u in other))
+    finally:
+        sess.close()
+    report["seconds"] = time.monotonic() - t_start
+    report["passed"] = c.passed
+    report["failed"] = len(c.failures)
+    if args.report:
+        pathlib.Path(args.report).write_text(json.dumps(report, indent=1))
+    print(f"browser test: {report['seconds']:.1f} s")
+    print(f"{c.passed} passed, {len(c.failures)} failed")
+    return 0 if not c.failures else 1
+
+
+def fmt3(v):
+    return "(" + ", ".join(f"{x:.4f}" for x in v) + ")"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--page", required=True)
+    ap.add_argument("--recording", required=True)
+    ap.add_argument("--template", help="the bare template, checked to load without errors")
+    ap.add_argument("--screenshot", help="write a PNG screenshot of the page here")
+    ap.add_argument("--report", help="write the measurements here (JSON)")
+    ap.add_argument("--chromium", default=os.environ.get("RAT_CHROMIUM", "/usr/bin/chromium"))
+    ap.add_argument("--browser-log", default=None, help="Chromium's own stderr goes here")
+    ap.add_argument("--play-s", type=float, default=3.0)
+    ap.add_argument("--abs-px", type=float, default=8.0, help="trunk centroid vs projected centre")
+    ap.add_argument("--rel-px", type=float, default=3.0, help="trunk movement on screen vs projected movement")
+    args = ap.parse_args()
+    try:
+        return run(args)
+    except (Failed, cdp.CDPError) as e:
+        print(f"FAIL  {e}")
+        print("0 passed, 1 failed")
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
