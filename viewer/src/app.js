@@ -12,6 +12,9 @@ const CONTACT_RADIUS = 0.004;
 const GHOST_ALPHA = 0.42;
 const ACTION_COLORS = ['#1b9e77', '#d95f02', '#7570b3', '#e7298a', '#66a61e', '#e6ab02', '#a6761d', '#555555'];
 const SPEEDS = [0.25, 0.5, 1, 2, 4];
+// The adaptive resolution goes no lower: below it a frame's fixed costs dominate anyway.
+const MIN_SCALE = 0.5;
+const SEPARATOR = [0.25, 0.27, 0.3];
 const CAMERA_DEFAULT = { az: -115 * DEG, el: 20 * DEG, dist: 0.55, fovy: 40 * DEG };
 
 const $ = (id) => document.getElementById(id);
@@ -279,7 +282,7 @@ class Replay {
     const view = mat4LookAt(eye, target, up);
     const viewProj = mat4Mul(mat4Perspective(c.fovy, aspect, near, far), view);
     const right = [view[0], view[4], view[8]], upv = [view[1], view[5], view[9]], back = [view[2], view[6], view[10]];
-    return { eye, target, up, near, far, aspect, fovy: c.fovy, viewProj, right, upv, back, fade: Math.max(6, c.dist * 12) };
+    return { eye, target, up, near, far, aspect, fovy: c.fovy, viewProj, right, upv, back, fade: Math.max(1.5, c.dist * 4) };
   }
 
   fitFixed() {
@@ -302,7 +305,6 @@ class Replay {
     this.drawnScale = scale;
     this.r.resize(Math.max(1, Math.round(el.clientWidth * dpr)), Math.max(1, Math.round(el.clientHeight * dpr)));
     this.poseRuns();
-    this.r.clearAll([0.25, 0.27, 0.3]);
     const vps = this.layout();
     for (const vp of vps) {
       const L = this.lists;
@@ -318,6 +320,12 @@ class Replay {
       }
       vp.instances = L.count();
       this.r.drawViewport(dev, vp.cam, L);
+    }
+    // The separators between viewports.
+    for (let i = 0; i + 1 < vps.length; i++) {
+      const a = vps[i], b = vps[i + 1];
+      if (b.y === a.y) this.r.fillRect(Math.round((a.x + a.w) * dpr), Math.round(a.y * dpr), Math.round(b.x * dpr) - Math.round((a.x + a.w) * dpr), Math.round(a.h * dpr), SEPARATOR);
+      else this.r.fillRect(0, Math.round((a.y + a.h) * dpr), Math.round(el.clientWidth * dpr), Math.round(b.y * dpr) - Math.round((a.y + a.h) * dpr), SEPARATOR);
     }
     this.viewports = vps;
     this.updateHud();
@@ -371,8 +379,8 @@ class Replay {
   adapt(cost, now) {
     this.costEma = this.costEma === null ? cost : 0.75 * this.costEma + 0.25 * cost;
     const want = Math.max(1000 / (this.rec.fps * this.speed), this.basePeriod);
-    if (this.costEma > 0.92 * want && this.scale > 0.3 && now - this.lastAdapt > 150) {
-      this.scale = Math.max(0.3, this.scale * 0.8);
+    if (this.costEma > 0.92 * want && this.scale > MIN_SCALE && now - this.lastAdapt > 150) {
+      this.scale = Math.max(MIN_SCALE, this.scale * 0.8);
       this.lastAdapt = now;
       this.costEma = null;
     } else if (this.costEma < Math.max(1.3 * this.basePeriod, 0.5 * want) && this.scale < 1 && now - this.lastAdapt > 1500) {
@@ -624,7 +632,7 @@ class Replay {
       if (el.style.left !== l) el.style.left = l;
       if (el.style.top !== t) el.style.top = t;
     }
-    for (const p of this.plots) p.drawCursor(this.t, false);
+    for (const p of this.plots) p.drawCursor(this.t, false, this.playing);
   }
 
   // -- commands -------------------------------------------------------------------------------

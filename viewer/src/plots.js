@@ -32,6 +32,11 @@ class Plot {
     this.el.className = 'plot';
     this.canvas = document.createElement('canvas');
     this.el.appendChild(this.canvas);
+    // The time cursor is an element moved over the canvas: moving it redraws nothing.
+    this.cursorEl = document.createElement('div');
+    this.cursorEl.className = 'cursor';
+    this.el.appendChild(this.cursorEl);
+    this.lastFull = -Infinity;
     parent.appendChild(this.el);
     this.ctx = this.canvas.getContext('2d');
     this.layer = document.createElement('canvas');
@@ -78,6 +83,8 @@ class Plot {
     }
     this.canvas.style.width = w + 'px';
     this.canvas.style.height = h + 'px';
+    this.cursorEl.style.top = this.m.t + 'px';
+    this.cursorEl.style.height = h - this.m.t - this.m.b + 'px';
     this.drawLayer();
     this.drawCursor(this.cursorT === null ? this.t0 : this.cursorT, true);
   }
@@ -163,17 +170,20 @@ class Plot {
     c.restore();
   }
 
-  drawCursor(t, force) {
+  // Moves the cursor to time t; redraws the current values (dots and numbers) too, at most ten
+  // times a second when lazy (while playing).
+  drawCursor(t, force, lazy) {
     if (!force && t === this.cursorT) return;
     this.cursorT = t;
+    const x = this.x(t);
+    this.cursorEl.style.transform = `translateX(${x.toFixed(1)}px)`;
+    const now = performance.now();
+    if (!force && lazy && now - this.lastFull < 100) return;
+    this.lastFull = now;
     const c = this.ctx;
     c.setTransform(1, 0, 0, 1, 0, 0);
     c.drawImage(this.layer, 0, 0);
     c.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
-    const x = this.x(t);
-    c.strokeStyle = '#d01c1c';
-    c.lineWidth = 1;
-    c.beginPath(); c.moveTo(x, this.m.t); c.lineTo(x, this.h - this.m.b); c.stroke();
     c.font = '11px system-ui, sans-serif';
     c.textAlign = 'right';
     c.textBaseline = 'middle';

@@ -441,11 +441,12 @@ function createRenderer(canvas) {
         canvas.height = h;
       }
     },
-    clearAll(rgb) {
-      gl.disable(gl.SCISSOR_TEST);
-      gl.viewport(0, 0, canvas.width, canvas.height);
+    // Fills a device-pixel rectangle (y from the top) with a colour.
+    fillRect(x, y, w, h, rgb) {
+      gl.enable(gl.SCISSOR_TEST);
+      gl.scissor(x, canvas.height - y - h, w, h);
       gl.clearColor(rgb[0], rgb[1], rgb[2], 1);
-      gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
+      gl.clear(gl.COLOR_BUFFER_BIT);
     },
     // Ground planes: [{pose: Float32Array(16) without scale, hx, hy, ox, oy, finishX}]: a quad of
     // half extents hx, hy centred at the pose's origin, grid lines where ox + u and oy + v (the
@@ -457,7 +458,7 @@ function createRenderer(canvas) {
         for (let i = 0; i < 3; i++) { model[i] *= pl.hx; model[4 + i] *= pl.hy; }
         const P = [];
         if (pl.finishX !== null && Math.abs(pl.finishX - pl.ox) < pl.hx) {
-          const fx = pl.finishX - pl.ox, sq = 0.012, z = 0.0004;
+          const fx = pl.finishX - pl.ox, sq = 0.02, z = 0.0004;
           const square = (x0, y0, x1, y1, k) => {
             P.push(x0, y0, z, k, x1, y0, z, k, x1, y1, z, k, x0, y0, z, k, x1, y1, z, k, x0, y1, z, k);
           };
