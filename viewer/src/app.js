@@ -20,6 +20,7 @@ const CAMERA_DEFAULT = { az: -115 * DEG, el: 20 * DEG, dist: 0.55, fovy: 40 * DE
 const $ = (id) => document.getElementById(id);
 
 function showMessage(text, isError) {
+  document.body.classList.add('empty');
   const el = $('message');
   el.textContent = text;
   el.hidden = false;

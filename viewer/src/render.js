@@ -1,27 +1,21 @@
-// WebGL2 renderer: instanced unit meshes (box, sphere, cylinder) with a per-instance model matrix
-// and colour, and a ground plane with a procedural grid. No library.
+// WebGL2 renderer. The scene is a list of instances of unit meshes (box, sphere, cylinder) with a
+// model matrix and a colour each; per viewport they are transformed on the CPU into one vertex
+// batch and drawn with one call per pass (opaque, translucent): a software rasteriser pays dearly
+// per instance of an instanced draw. Small spheres are point sprites. No library.
 
 const MESH_VS = `#version 300 es
 layout(location = 0) in vec3 aPos;
 layout(location = 1) in vec3 aNormal;
-layout(location = 2) in vec4 aM0;
-layout(location = 3) in vec4 aM1;
-layout(location = 4) in vec4 aM2;
-layout(location = 5) in vec4 aM3;
-layout(location = 6) in vec4 aColor;
+layout(location = 2) in vec4 aColor;
 uniform mat4 uViewProj;
 out vec3 vN;
 out vec3 vW;
 out vec4 vC;
 void main() {
-  mat4 M = mat4(aM0, aM1, aM2, aM3);
-  vec4 w = M * vec4(aPos, 1.0);
-  mat3 m3 = mat3(M);
-  vec3 s2 = vec3(dot(m3[0], m3[0]), dot(m3[1], m3[1]), dot(m3[2], m3[2]));
-  vN = m3 * (aNormal / max(s2, vec3(1e-12)));
-  vW = w.xyz;
+  vN = aNormal;
+  vW = aPos;
   vC = aColor;
-  gl_Position = uViewProj * w;
+  gl_Position = uViewProj * vec4(aPos, 1.0);
 }`;
 
 const MESH_FS = `#version 300 es
@@ -312,34 +306,93 @@ function createRenderer(canvas) {
     gl.bufferData(gl.ARRAY_BUFFER, new Float32Array(m.P), gl.STATIC_DRAW);
     gl.enableVertexAttribArray(0);
     gl.vertexAttribPointer(0, 3, gl.FLOAT, false, 0, 0);
-    if (m.N) {
-      const nb = gl.createBuffer();
-      gl.bindBuffer(gl.ARRAY_BUFFER, nb);
-      gl.bufferData(gl.ARRAY_BUFFER, new Float32Array(m.N), gl.STATIC_DRAW);
-      gl.enableVertexAttribArray(1);
-      gl.vertexAttribPointer(1, 3, gl.FLOAT, false, 0, 0);
-      gl.bindBuffer(gl.ARRAY_BUFFER, instanceBuf);
-      for (let i = 0; i < 5; i++) {
-        gl.enableVertexAttribArray(2 + i);
-        gl.vertexAttribPointer(2 + i, 4, gl.FLOAT, false, 80, 16 * i);
-        gl.vertexAttribDivisor(2 + i, 1);
-      }
-    }
     const ib = gl.createBuffer();
     gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ib);
     gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, new Uint16Array(m.I), gl.STATIC_DRAW);
     gl.bindVertexArray(null);
     return { vao, count: m.I.length };
   };
+  const cpuMesh = (m) => ({ P: new Float32Array(m.P), N: new Float32Array(m.N), I: new Uint16Array(m.I) });
   const meshes = {
-    box: makeVao(boxMesh()),
-    sphere: makeVao(sphereMesh(12, 20)),
-    sphereLo: makeVao(sphereMesh(6, 10)),
-    cylinder: makeVao(cylinderMesh(18, true)),
-    cylinderLo: makeVao(cylinderMesh(7, true)),
-    tube: makeVao(cylinderMesh(18, false)),
-    tubeLo: makeVao(cylinderMesh(7, false)),
+    box: cpuMesh(boxMesh()),
+    sphere: cpuMesh(sphereMesh(12, 20)),
+    sphereLo: cpuMesh(sphereMesh(6, 10)),
+    cylinder: cpuMesh(cylinderMesh(18, true)),
+    cylinderLo: cpuMesh(cylinderMesh(7, true)),
+    tube: cpuMesh(cylinderMesh(18, false)),
+    tubeLo: cpuMesh(cylinderMesh(7, false)),
   };
+  // The batch: 10 floats a vertex (world position, world normal, colour), 32-bit indices.
+  const batchVao = gl.createVertexArray();
+  const batchBuf = gl.createBuffer();
+  const batchIdx = gl.createBuffer();
+  gl.bindVertexArray(batchVao);
+  gl.bindBuffer(gl.ARRAY_BUFFER, batchBuf);
+  gl.enableVertexAttribArray(0);
+  gl.vertexAttribPointer(0, 3, gl.FLOAT, false, 40, 0);
+  gl.enableVertexAttribArray(1);
+  gl.vertexAttribPointer(1, 3, gl.FLOAT, false, 40, 12);
+  gl.enableVertexAttribArray(2);
+  gl.vertexAttribPointer(2, 4, gl.FLOAT, false, 40, 24);
+  gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, batchIdx);
+  gl.bindVertexArray(null);
+  let bv = new Float32Array(10 * 8192);
+  let bi = new Uint32Array(3 * 8192);
+
+  // Transforms every instance of `lists` (kind -> Instances) into the batch; returns the index count.
+  function buildBatch(lists) {
+    let nv = 0, ni = 0;
+    for (const kind of MESH_KINDS) {
+      const inst = lists[kind];
+      if (!inst.n) continue;
+      const { P, N, I } = meshes[kind];
+      const mv = P.length / 3;
+      if ((nv + inst.n * mv) * 10 > bv.length) { const d = new Float32Array(Math.max(2 * bv.length, (nv + inst.n * mv) * 10)); d.set(bv); bv = d; }
+      if (ni + inst.n * I.length > bi.length) { const d = new Uint32Array(Math.max(2 * bi.length, ni + inst.n * I.length)); d.set(bi); bi = d; }
+      const D = inst.data;
+      for (let j = 0; j < inst.n; j++) {
+        const o = j * 20;
+        const m0 = D[o], m1 = D[o + 1], m2 = D[o + 2], m4 = D[o + 4], m5 = D[o + 5], m6 = D[o + 6];
+        const m8 = D[o + 8], m9 = D[o + 9], m10 = D[o + 10], m12 = D[o + 12], m13 = D[o + 13], m14 = D[o + 14];
+        // Normals of a scaled shape: R S^-1 n = M (n / s^2).
+        const ix = 1 / Math.max(m0 * m0 + m1 * m1 + m2 * m2, 1e-24);
+        const iy = 1 / Math.max(m4 * m4 + m5 * m5 + m6 * m6, 1e-24);
+        const iz = 1 / Math.max(m8 * m8 + m9 * m9 + m10 * m10, 1e-24);
+        const r = D[o + 16], g = D[o + 17], b = D[o + 18], a = D[o + 19];
+        const base = nv;
+        let w = nv * 10;
+        for (let v = 0; v < mv; v++) {
+          const x = P[3 * v], y = P[3 * v + 1], z = P[3 * v + 2];
+          const nx = N[3 * v] * ix, ny = N[3 * v + 1] * iy, nz = N[3 * v + 2] * iz;
+          bv[w] = m0 * x + m4 * y + m8 * z + m12;
+          bv[w + 1] = m1 * x + m5 * y + m9 * z + m13;
+          bv[w + 2] = m2 * x + m6 * y + m10 * z + m14;
+          bv[w + 3] = m0 * nx + m4 * ny + m8 * nz;
+          bv[w + 4] = m1 * nx + m5 * ny + m9 * nz;
+          bv[w + 5] = m2 * nx + m6 * ny + m10 * nz;
+          bv[w + 6] = r; bv[w + 7] = g; bv[w + 8] = b; bv[w + 9] = a;
+          w += 10;
+        }
+        nv += mv;
+        for (let q = 0; q < I.length; q++) bi[ni++] = base + I[q];
+      }
+    }
+    if (ni) {
+      gl.bindBuffer(gl.ARRAY_BUFFER, batchBuf);
+      gl.bufferData(gl.ARRAY_BUFFER, bv.subarray(0, nv * 10), gl.STREAM_DRAW);
+      gl.bindVertexArray(batchVao);
+      gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, bi.subarray(0, ni), gl.STREAM_DRAW);
+    }
+    return ni;
+  }
+
+  function drawBatch(lists) {
+    const ni = buildBatch(lists);
+    if (!ni) return;
+    gl.bindVertexArray(batchVao);
+    gl.drawElements(gl.TRIANGLES, ni, gl.UNSIGNED_INT, 0);
+  }
+
   const pointVao = gl.createVertexArray();
   gl.bindVertexArray(pointVao);
   gl.bindBuffer(gl.ARRAY_BUFFER, instanceBuf);
@@ -418,14 +471,6 @@ function createRenderer(canvas) {
     gl.bufferData(gl.ARRAY_BUFFER, inst.data.subarray(0, inst.n * 20), gl.STREAM_DRAW);
     gl.drawArrays(gl.POINTS, 0, inst.n);
     gl.useProgram(mesh.p);
-  }
-
-  function drawInstances(kind, inst) {
-    if (inst.n === 0) return;
-    gl.bindVertexArray(meshes[kind].vao);
-    gl.bindBuffer(gl.ARRAY_BUFFER, instanceBuf);
-    gl.bufferData(gl.ARRAY_BUFFER, inst.data.subarray(0, inst.n * 20), gl.STREAM_DRAW);
-    gl.drawElementsInstanced(gl.TRIANGLES, meshes[kind].count, gl.UNSIGNED_SHORT, 0, inst.n);
   }
 
   return {
@@ -531,12 +576,12 @@ function createRenderer(canvas) {
       gl.uniform3fv(mesh.u.uLight, lightDir);
       // Device pixels per metre at unit depth, for the point sprites' size.
       const pxScale = vp.h / (2 * Math.tan(cam.fovy / 2));
-      for (const k of MESH_KINDS) drawInstances(k, lists.opaque[k]);
+      drawBatch(lists.opaque);
       drawPoints(lists.opaque.point, cam, pxScale);
       gl.enable(gl.BLEND);
       gl.blendFuncSeparate(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA, gl.ONE, gl.ONE_MINUS_SRC_ALPHA);
       gl.depthMask(false);
-      for (const k of MESH_KINDS) drawInstances(k, lists.clear[k]);
+      drawBatch(lists.clear);
       drawPoints(lists.clear.point, cam, pxScale);
       gl.depthMask(true);
       gl.disable(gl.BLEND);

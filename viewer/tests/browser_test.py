@@ -390,6 +390,18 @@ def run(args):
         reqs = requests_seen(sess.page)
         other = [u for u in reqs if u.split("#")[0] not in allowed]
         c.check(not other, f"no network requests: {len(reqs)} requests, all the page's own file" + "".join("\n        " + u for u in other))
+        # 7. A broken recording: a readable message, ready false (its console error is expected).
+        bad = pathlib.Path(args.bad_page_dir or pathlib.Path(args.page).resolve().parent) / "broken-recording.html"
+        rec_text = pathlib.Path(args.recording).read_text()
+        broken = json.loads(rec_text)
+        broken["runs"][0]["frame_times"] = broken["runs"][0]["frame_times"][:-1]
+        if args.template:
+            template = pathlib.Path(args.template).read_text(encoding="utf-8")
+            bad.write_text(template.replace("/*RAT_REPLAY_DATA*/", json.dumps(broken).replace("<", "\\u003c")), encoding="utf-8")
+            ready = sess.open(bad.as_uri())
+            msg = sess.js("document.getElementById('message').textContent")
+            c.check(not ready and "body_pos" in msg, f"broken recording: {msg[:90]!r}")
+            bad.unlink()
     finally:
         sess.close()
     report["seconds"] = time.monotonic() - t_start
@@ -415,6 +427,7 @@ def main():
     ap.add_argument("--report", help="write the measurements here (JSON)")
     ap.add_argument("--chromium", default=os.environ.get("RAT_CHROMIUM", "/usr/bin/chromium"))
     ap.add_argument("--browser-log", default=None, help="Chromium's own stderr goes here")
+    ap.add_argument("--bad-page-dir", default=None, help="where to write the broken-recording page (default: beside --page)")
     ap.add_argument("--play-s", type=float, default=3.0)
     ap.add_argument("--abs-px", type=float, default=8.0, help="trunk centroid vs projected centre")
     ap.add_argument("--rel-px", type=float, default=3.0, help="trunk movement on screen vs projected movement")
