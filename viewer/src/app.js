@@ -15,6 +15,7 @@ const SPEEDS = [0.25, 0.5, 1, 2, 4];
 // The adaptive resolution goes no lower: below it a frame's fixed costs dominate anyway.
 const MIN_SCALE = 0.5;
 const SEPARATOR = [0.25, 0.27, 0.3];
+const MAX_LAG = 3;
 const CAMERA_DEFAULT = { az: -115 * DEG, el: 20 * DEG, dist: 0.55, fovy: 40 * DEG };
 
 const $ = (id) => document.getElementById(id);
@@ -95,6 +96,7 @@ class Replay {
     this.lastAdapt = 0;
     this.refineAt = null;
     this.shownFrame = -1;
+    this.playFrame = 0;
     this.resetStats();
     this.tmp = new Float64Array(8);
     this.colors = {};
@@ -119,10 +121,21 @@ class Replay {
     return clamp(Math.floor((t - this.t0) * this.rec.fps + 1e-6), 0, this.nFrames - 1);
   }
 
-  // The time whose poses are drawn: while playing at 1x or faster, exactly the recorded frame;
-  // otherwise (paused, slow motion) the poses are interpolated between frames.
+  // While playing at 1x or faster the page shows recorded frames, one after the other: at most
+  // one more per animation frame (more at high speed) unless it has fallen more than MAX_LAG
+  // frames behind the clock, so that a late frame delays the next ones a little instead of
+  // skipping them. Paused or in slow motion it shows the clock's time, interpolated.
+  framePaced() {
+    return this.playing && this.speed >= 1;
+  }
+
+  displayFrame() {
+    return this.framePaced() ? this.playFrame : this.frameIndex(this.t);
+  }
+
+  // The time whose poses are drawn.
   displayTime() {
-    if (this.playing && this.speed >= 1) return Math.min(this.t1, this.t0 + this.frameIndex(this.t) / this.rec.fps);
+    if (this.framePaced()) return Math.min(this.t1, this.t0 + this.playFrame / this.rec.fps);
     return this.t;
   }
 
@@ -330,7 +343,7 @@ class Replay {
     }
     this.viewports = vps;
     this.updateHud();
-    const frame = this.frameIndex(this.t);
+    const frame = this.displayFrame();
     const s = this.st;
     s.draws++;
     if (s.first === null) { s.first = now; s.firstFrame = frame; }
@@ -364,7 +377,14 @@ class Replay {
         else { this.t = this.t1; this.setPlaying(false); }
       }
       // Draw when a new recorded frame is due (every tick in slow motion, which interpolates).
-      if (this.frameIndex(this.t) !== this.shownFrame || this.speed < 1) this.dirty = true;
+      if (this.framePaced()) {
+        const target = this.frameIndex(this.t), shown = this.playFrame;
+        const step = Math.max(1, Math.round((this.speed * this.rec.fps * this.basePeriod) / 1000));
+        this.playFrame = target > shown && target - shown <= step + MAX_LAG ? Math.min(target, shown + step) : target;
+        if (this.playFrame !== this.shownFrame) this.dirty = true;
+      } else if (this.playing) {
+        this.dirty = true;
+      }
     }
     if (this.dirty) {
       this.dirty = false;
@@ -614,7 +634,7 @@ class Replay {
   }
 
   updateHud() {
-    const frame = this.frameIndex(this.t);
+    const frame = this.displayFrame();
     $('time').textContent = `${(this.t - this.t0).toFixed(2)} / ${(this.t1 - this.t0).toFixed(2)} s \u00b7 frame ${frame}`;
     const slider = $('slider');
     if (Number(slider.value) !== frame) slider.value = frame;
@@ -646,6 +666,7 @@ class Replay {
   // Seeks and draws at once (at the full resolution when asked, as the test API does).
   seek(t, full) {
     this.t = clamp(Number(t), this.t0, this.t1);
+    this.playFrame = this.frameIndex(this.t);
     this.render(performance.now(), !!full);
     if (!full && this.scale < 1) this.refineAt = performance.now() + 300;
   }
@@ -654,6 +675,7 @@ class Replay {
     if (on && !this.playing && this.t >= this.t1 - 1e-9) this.t = this.t0;
     this.playing = !!on;
     this.lastNow = performance.now();
+    this.playFrame = this.frameIndex(this.t);
     $('play').textContent = this.playing ? '\u275a\u275a' : '\u25b6';
     $('play').setAttribute('aria-label', this.playing ? 'pause' : 'play');
     this.dirty = true;
@@ -662,6 +684,7 @@ class Replay {
   setSpeed(s) {
     s = clamp(Number(s), 0.25, 4);
     this.speed = s;
+    this.playFrame = this.frameIndex(this.t);
     const sel = $('speed');
     if (SPEEDS.includes(s)) sel.value = String(s);
   }

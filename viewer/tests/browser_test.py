@@ -235,8 +235,10 @@ def run(args):
 
     sess = Session(args.chromium, args.browser_log)
     try:
+        t_load = time.monotonic()
         ready = sess.open(url)
-        c.check(ready, "page loaded from file:// and window.ratReplay.ready")
+        report["load_s"] = time.monotonic() - t_load
+        c.check(ready, f"page loaded from file:// and window.ratReplay.ready ({report['load_s']:.2f} s)")
         if not ready:
             raise Failed("the page did not get ready: " + json.dumps(sess.js("window.ratReplay.error")))
         st = sess.js("ratReplay.stats()")
@@ -376,7 +378,16 @@ def run(args):
             print(f"saved {args.screenshot}")
         c.check(sess.js("ratReplay.glError()") == 0, "no WebGL error pending")
 
-        # 6. The bare template.
+        # 6. The same rollout with plain JSON arrays: the same poses.
+        if args.plain_page:
+            ready = sess.open(pathlib.Path(args.plain_page).resolve().as_uri())
+            n = sess.js("ratReplay.state().frames")
+            k = min(30, n - 1)
+            s = sess.js(f"ratReplay.seekFrame({k})")
+            err = max(abs(a - b) for i in range(n_runs) for a, b in zip(s["runs"][i]["trunk_pos"], rec.trunk_pos(i, k)))
+            c.check(ready and err < 1e-5, f"plain-array recording: ready, trunk poses at frame {k} as in the packed one (max difference {err:.1e} m)")
+
+        # 6b. The bare template.
         if args.template:
             ready = sess.open(pathlib.Path(args.template).resolve().as_uri())
             msg = sess.js("document.getElementById('message').textContent")
@@ -386,7 +397,7 @@ def run(args):
         for w in warnings:
             print("      (warning) " + w)
         c.check(not errors, "no console errors" + ("".join("\n        " + e for e in errors)))
-        allowed = {url, pathlib.Path(args.template).resolve().as_uri() if args.template else url, "about:blank"}
+        allowed = {url, "about:blank"} | {pathlib.Path(p).resolve().as_uri() for p in (args.template, args.plain_page) if p}
         reqs = requests_seen(sess.page)
         other = [u for u in reqs if u.split("#")[0] not in allowed]
         c.check(not other, f"no network requests: {len(reqs)} requests, all the page's own file" + "".join("\n        " + u for u in other))
@@ -423,6 +434,7 @@ def main():
     ap.add_argument("--page", required=True)
     ap.add_argument("--recording", required=True)
     ap.add_argument("--template", help="the bare template, checked to load without errors")
+    ap.add_argument("--plain-page", help="a page of the same rollout with plain JSON arrays (make_sample.py --plain)")
     ap.add_argument("--screenshot", help="write a PNG screenshot of the page here")
     ap.add_argument("--report", help="write the measurements here (JSON)")
     ap.add_argument("--chromium", default=os.environ.get("RAT_CHROMIUM", "/usr/bin/chromium"))

@@ -47,6 +47,7 @@ echo "== the template is built from viewer/src"
 
 echo "== sample pages"
 "$py" "$viewer/tools/make_sample.py" --out "$work/sample.html" --json "$work/sample.json"
+"$py" "$viewer/tools/make_sample.py" --out "$work/plain.html" --plain --duration 2
 "$py" "$viewer/tools/make_sample.py" --out "$work/big.html" --no-fall
 big=$(stat -c %s "$work/big.html")
 limit=5000000
@@ -57,7 +58,7 @@ fi
 echo "ok    3 engines x 565 frames x 40 bodies: page of $big bytes (budget $limit)"
 
 echo "== browser test ($("$chromium" --version 2>/dev/null | head -1))"
-args=(--page "$work/sample.html" --recording "$work/sample.json" --template "$viewer/replay.html" --chromium "$chromium" --browser-log "$work/chromium.log")
+args=(--page "$work/sample.html" --recording "$work/sample.json" --plain-page "$work/plain.html" --template "$viewer/replay.html" --chromium "$chromium" --browser-log "$work/chromium.log")
 [ -n "$screenshot" ] && args+=(--screenshot "$screenshot")
 [ -n "$report" ] && args+=(--report "$report")
 status=0

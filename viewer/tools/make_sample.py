@@ -152,9 +152,14 @@ def load_terrain(name):
     path = REPO / "models" / "terrains" / f"{name}.toml"
     if not path.exists():
         sys.exit(f"make_sample: no terrain {path}")
-    import tomllib
-
-    spec = tomllib.loads(path.read_text())
+    try:
+        import tomllib
+    except ImportError:  # Python < 3.11: only the flat ground
+        if name != "flat":
+            sys.exit("make_sample: reading terrain TOML needs Python 3.11 (tomllib)")
+        spec = {"name": "flat", "description": "Flat ground", "finish_line_x_m": 1.0}
+    else:
+        spec = tomllib.loads(path.read_text())
     prims = [{"name": "ground", "type": "plane", "pos": [0.0, 0.0, 0.0], "quat": [1.0, 0.0, 0.0, 0.0]}]
     for ob in spec.get("obstacles", []):
         shape = ob["shape"]
@@ -431,7 +436,12 @@ def simulate(engine, speed, yaw_rate, phase0, label, terrain, times, fall_at, rn
 
 
 # -- packing ------------------------------------------------------------------------------------------
+PLAIN = False  # --plain: every array as a plain JSON list (the other encoding the format allows)
+
+
 def _pack(fmt, values, dtype, scale=None):
+    if PLAIN:
+        return [round(v, 7) if isinstance(v, float) else v for v in values]
     obj = {"dtype": dtype}
     if scale is not None:
         obj["scale"] = scale
@@ -504,7 +514,10 @@ def main():
     ap.add_argument("--no-fall", action="store_true", help="every run lasts the whole duration")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--template", default=str(TEMPLATE))
+    ap.add_argument("--plain", action="store_true", help="plain JSON arrays instead of packed base64 ones")
     args = ap.parse_args()
+    global PLAIN
+    PLAIN = args.plain
     rec = make_recording(args.engines.split(","), args.duration, args.fps, args.terrain, not args.no_fall, args.seed)
     text = recording_json(rec)
     if args.json:
