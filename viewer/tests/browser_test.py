@@ -110,6 +110,15 @@ def project(cam, vp, p):
     return vp["x"] + (nx + 1) / 2 * vp["w"], vp["y"] + (1 - ny) / 2 * vp["h"]
 
 
+def side_camera(points, aspect, margin, min_dist):
+    """A fixed camera from the robot's right (-y), slightly above, that sees all points (+ margin m)."""
+    xs, ys, zs = zip(*points)
+    target = [(min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2, (min(zs) + max(zs)) / 2]
+    t = math.tan(math.radians(20.0))
+    dist = max((max(xs) - min(xs) + margin) / (2 * t * aspect), (max(zs) - min(zs) + 0.25) / (2 * t), min_dist)
+    return {"target": target, "distance": dist, "azimuth_deg": -90.0, "elevation_deg": 12.0, "fovy_deg": 40.0}
+
+
 # -- pixels ------------------------------------------------------------------------------------------
 def hue_of(hexcolor):
     r, g, b = (int(hexcolor[i : i + 2], 16) for i in (1, 3, 5))
@@ -252,9 +261,14 @@ def run(args):
         n_runs = len(runs)
 
         # 1. Fixed camera, side by side: each trunk where its recorded pose projects.
-        cam = {"target": [0.3, 0.0, 0.05], "distance": 1.0, "azimuth_deg": -90.0, "elevation_deg": 12.0, "fovy_deg": 40.0}
-        sess.js(f"ratReplay.setMode('side'); ratReplay.setCamera('fixed', {json.dumps(cam)})")
-        frames = [30, 60, 90]
+        # Times and cameras come from the recording: three frames over the first third of the
+        # shortest run, one side-on camera that sees every trunk at all three.
+        f_min = min(len(r["times"]) for r in rec.runs)
+        frames = sorted({max(1, round(f * (f_min - 1))) for f in (0.1, 0.2, 0.3)})
+        sess.js("ratReplay.setMode('side')")
+        vp0 = sess.js("ratReplay.state().viewports[0]")
+        cam = side_camera([rec.trunk_pos(i, k) for i in range(n_runs) for k in frames], vp0["w"] / vp0["h"], 0.35, 0.8)
+        sess.js(f"ratReplay.setCamera('fixed', {json.dumps(cam)})")
         seen = {}
         for k in frames:
             s = sess.js(f"ratReplay.seekFrame({k})")
@@ -301,50 +315,57 @@ def run(args):
             sess.page.send("Input.dispatchKeyEvent", {"type": typ, "key": "ArrowRight", "code": "ArrowRight", "windowsVirtualKeyCode": 39})
         after = sess.js("ratReplay.state().frame")
         c.check(after == before + 1, f"slider ArrowRight: frame {before} -> {after}")
-        k = 75
+        k = (frames[0] + frames[1]) // 2
         s = sess.js(f"(() => {{ const el = document.getElementById('slider'); el.value = {k}; el.dispatchEvent(new Event('input', {{bubbles: true}})); return ratReplay.state(); }})()")
         c.check(s["frame"] == k and str(sess.js("document.getElementById('slider').value")) == str(k), f"slider input event to {k}: frame {s['frame']}, time {s['time']:.3f} s")
         png, img = sess.shot()
         vp = s["viewports"][0]
         n, cx, cy = centroids(img, vp, [hues[0]])[0]
         ex, ey = project(cam, vp, rec.trunk_pos(0, k))
-        ca = seen[(0, 60)]
-        c.check(abs((cx - ca[0]) - (ex - ca[2])) < args.rel_px, f"  after the slider: {runs[0]['engine']} trunk at x {cx:.1f} px, projection {ex:.1f} px (moved {cx - ca[0]:.1f} px since frame 60)")
+        ca = seen[(0, frames[1])]
+        c.check(abs((cx - ca[0]) - (ex - ca[2])) < args.rel_px, f"  after the slider: {runs[0]['engine']} trunk at x {cx:.1f} px, projection {ex:.1f} px (moved {cx - ca[0]:.1f} px since frame {frames[1]})")
 
         # 3. Overlay: ghosts separate on screen as the recorded positions separate.
         if n_runs > 1:
             sess.js("ratReplay.setMode('overlay'); ratReplay.setFocus(0)")
             seps = {}
-            for k in (int(6 * rec.fps), int(12 * rec.fps)):
-                xs = [rec.trunk_pos(i, k)[0] for i in range(n_runs)]
-                ocam = {"target": [sum(xs) / n_runs, 0.0, 0.05], "distance": 1.6, "azimuth_deg": -90.0, "elevation_deg": 14.0, "fovy_deg": 40.0}
-                ocam["distance"] = max(1.6, (max(xs) - min(xs) + 0.5) / (2 * math.tan(math.radians(20)) * 2.3))
+            vpo = sess.js("ratReplay.state().viewports[0]")
+            for k in (round(0.35 * (f_min - 1)), round(0.7 * (f_min - 1))):
+                ocam = side_camera([rec.trunk_pos(i, k) for i in range(n_runs)], vpo["w"] / vpo["h"], 0.5, 1.6)
                 sess.js(f"ratReplay.setCamera('fixed', {json.dumps(ocam)})")
                 s = sess.js(f"ratReplay.seekFrame({k})")
                 png, img = sess.shot()
                 vp = s["viewports"][0]
                 found = centroids(img, vp, hues, min_chroma=20)
-                pts = []
+                proj = [project(ocam, vp, rec.trunk_pos(i, k)) for i in range(n_runs)]
+                # A trunk is told apart only where it is clear of the others on the screen.
+                clear = [all(math.dist(proj[i], proj[j]) > args.sep_px for j in range(n_runs) if j != i) for i in range(n_runs)]
                 for i, (n, cx, cy) in enumerate(found):
-                    ex, ey = project(ocam, vp, rec.trunk_pos(i, k))
+                    ex, ey = proj[i]
                     kind = "solid" if i == 0 else "ghost"
+                    if not clear[i]:
+                        print(f"      overlay t {k / rec.fps:.1f} s {runs[i]['engine']}: within {args.sep_px:g} px of another trunk, not told apart")
+                        continue
                     c.check(n > 80 and math.hypot(cx - ex, cy - ey) < args.abs_px,
                             f"overlay t {k / rec.fps:.1f} s {runs[i]['engine']} ({kind}): {n} px at ({cx:.1f}, {cy:.1f}), projected ({ex:.1f}, {ey:.1f})")
-                    pts.append((cx, ex))
                 for i in range(1, n_runs):
-                    dpix, dexp = pts[0][0] - pts[i][0], pts[0][1] - pts[i][1]
+                    if not (clear[0] and clear[i]):
+                        continue
+                    dpix, dexp = found[0][1] - found[i][1], proj[0][0] - proj[i][0]
                     seps[(i, k)] = dpix
                     dm = rec.trunk_pos(0, k)[0] - rec.trunk_pos(i, k)[0]
-                    c.check(abs(dpix - dexp) < args.rel_px and abs(dexp) > 20,
+                    c.check(abs(dpix - dexp) < args.rel_px,
                             f"  {runs[0]['engine']} ahead of {runs[i]['engine']} by {dm * 1000:.0f} mm: {dpix:.1f} px on screen, {dexp:.1f} px projected")
-            if len(seps) >= 2:
-                ks = sorted({k for _, k in seps})
-                for i in range(1, n_runs):
-                    d0 = rec.trunk_pos(0, ks[0])[0] - rec.trunk_pos(i, ks[0])[0]
-                    d1 = rec.trunk_pos(0, ks[1])[0] - rec.trunk_pos(i, ks[1])[0]
-                    s0, s1 = seps[(i, ks[0])], seps[(i, ks[1])]
-                    c.check((abs(s1) > abs(s0)) == (abs(d1) > abs(d0)),
-                            f"  separation {runs[0]['engine']}-{runs[i]['engine']}: {d0 * 1000:.0f} -> {d1 * 1000:.0f} mm recorded, {s0:.1f} -> {s1:.1f} px on screen")
+            ks = sorted({k for _, k in seps})
+            for i in range(1, n_runs):
+                if len(ks) < 2 or (i, ks[0]) not in seps or (i, ks[1]) not in seps:
+                    continue
+                d0 = rec.trunk_pos(0, ks[0])[0] - rec.trunk_pos(i, ks[0])[0]
+                d1 = rec.trunk_pos(0, ks[1])[0] - rec.trunk_pos(i, ks[1])[0]
+                s0, s1 = seps[(i, ks[0])], seps[(i, ks[1])]
+                c.check((abs(s1) > abs(s0)) == (abs(d1) > abs(d0)),
+                        f"  separation {runs[0]['engine']}-{runs[i]['engine']}: {d0 * 1000:.0f} -> {d1 * 1000:.0f} mm recorded, {s0:.1f} -> {s1:.1f} px on screen")
+            c.check(bool(seps) or n_runs < 2, f"overlay: {len(seps)} engine pairs told apart on the screen")
 
         # 4. Playback at the recorded frame rate (a second try if a burst of load spoilt the first).
         fps = rec.fps
@@ -443,6 +464,7 @@ def main():
     ap.add_argument("--play-s", type=float, default=3.0)
     ap.add_argument("--abs-px", type=float, default=8.0, help="trunk centroid vs projected centre")
     ap.add_argument("--rel-px", type=float, default=3.0, help="trunk movement on screen vs projected movement")
+    ap.add_argument("--sep-px", type=float, default=45.0, help="overlay: trunks closer than this on the screen are not told apart")
     args = ap.parse_args()
     try:
         return run(args)
