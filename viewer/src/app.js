@@ -15,7 +15,7 @@ const SPEEDS = [0.25, 0.5, 1, 2, 4];
 // The adaptive resolution goes no lower: below it a frame's fixed costs dominate anyway.
 const MIN_SCALE = 0.5;
 const SEPARATOR = [0.25, 0.27, 0.3];
-const MAX_LAG = 3;
+const MAX_LAG = 5;
 const CAMERA_DEFAULT = { az: -115 * DEG, el: 20 * DEG, dist: 0.55, fovy: 40 * DEG };
 
 const $ = (id) => document.getElementById(id);
@@ -122,7 +122,7 @@ class Replay {
   }
 
   // While playing at 1x or faster the page shows recorded frames, one after the other: at most
-  // one more per animation frame (more at high speed) unless it has fallen more than MAX_LAG
+  // one more per animation frame (more at high speed) unless it has fallen more than MAX_LAG (5)
   // frames behind the clock, so that a late frame delays the next ones a little instead of
   // skipping them. Paused or in slow motion it shows the clock's time, interpolated.
   framePaced() {
@@ -628,32 +628,40 @@ class Replay {
   }
 
   runStatus(run) {
-    const past = run.events.filter((e) => e.t <= this.t + 1e-6).map((e) => `${e.kind} at ${e.t.toFixed(2)} s`);
+    const t = this.displayTime();
+    const past = run.events.filter((e) => e.t <= t + 1e-6).map((e) => `${e.kind} at ${e.t.toFixed(2)} s`);
     if (run.cur.ended) past.push('recording ended');
     return past.join(', ');
   }
 
+  // The time, slider, labels and plot cursors; while playing ten times a second (each change
+  // costs a layout, a repaint and a composite; a plot's cursor moves under a pixel a frame).
   updateHud() {
+    const t = this.displayTime();
+    const now = performance.now();
+    if (this.playing && now - (this.lastHud || 0) < 100) return;
+    this.lastHud = now;
+    for (const p of this.plots) p.drawCursor(t, false, false);
     const frame = this.displayFrame();
-    $('time').textContent = `${(this.t - this.t0).toFixed(2)} / ${(this.t1 - this.t0).toFixed(2)} s \u00b7 frame ${frame}`;
+    const text = `${(t - this.t0).toFixed(2)} / ${(this.t1 - this.t0).toFixed(2)} s \u00b7 frame ${frame}`;
+    if ($('time').textContent !== text) $('time').textContent = text;
     const slider = $('slider');
     if (Number(slider.value) !== frame) slider.value = frame;
     const vps = this.viewports;
     for (let i = 0; i < this.labelEls.length && i < vps.length; i++) {
       const vp = vps[i], el = this.labelEls[i];
-      let text;
+      let label;
       if (this.mode === 'overlay' || this.runs.length === 1) {
-        text = this.runs.map((run) => `${run.index === this.focus ? '\u25a0' : '\u25a1'} ${run.label}  ${this.runStatus(run)}`).join('\n');
+        label = this.runs.map((run) => `${run.index === this.focus ? '\u25a0' : '\u25a1'} ${run.label}  ${this.runStatus(run)}`).join('\n');
       } else {
         const run = this.runs[vp.run];
-        text = `${run.label}  ${this.runStatus(run)}`;
+        label = `${run.label}  ${this.runStatus(run)}`;
       }
-      if (el.textContent !== text) el.textContent = text;
-      const l = `${vp.x + 6}px`, t = `${vp.y + 6}px`;
+      if (el.textContent !== label) el.textContent = label;
+      const l = `${vp.x + 6}px`, tp = `${vp.y + 6}px`;
       if (el.style.left !== l) el.style.left = l;
-      if (el.style.top !== t) el.style.top = t;
+      if (el.style.top !== tp) el.style.top = tp;
     }
-    for (const p of this.plots) p.drawCursor(this.t, false, this.playing);
   }
 
   // -- commands -------------------------------------------------------------------------------
