@@ -753,7 +753,7 @@ class Replay {
     const rect = $('gl').getBoundingClientRect();
     return {
       time: this.t,
-      frame: this.frameIndex(this.t),
+      frame: this.displayFrame(),
       frames: this.nFrames,
       t0: this.t0,
       duration: this.t1,
