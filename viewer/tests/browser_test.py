@@ -367,6 +367,29 @@ def run(args):
                         f"  separation {runs[0]['engine']}-{runs[i]['engine']}: {d0 * 1000:.0f} -> {d1 * 1000:.0f} mm recorded, {s0:.1f} -> {s1:.1f} px on screen")
             c.check(bool(seps) or n_runs < 2, f"overlay: {len(seps)} engine pairs told apart on the screen")
 
+        # 3b. The mouse on the 3D view (orbit, zoom) and the play button.
+        sess.js("ratReplay.setCamera('follow', {distance: 0.6, azimuth_deg: -115, elevation_deg: 20})")
+        vr = sess.js("(() => { const r = document.getElementById('gl').getBoundingClientRect(); return {x: r.left, y: r.top, w: r.width, h: r.height}; })()")
+        cx, cy = vr["x"] + vr["w"] / 2, vr["y"] + vr["h"] / 2
+        mouse = lambda typ, x, y, **kw: sess.page.send("Input.dispatchMouseEvent", {"type": typ, "x": x, "y": y, **kw})
+        mouse("mousePressed", cx, cy, button="left", buttons=1, clickCount=1)
+        for i in range(1, 6):
+            mouse("mouseMoved", cx + 20 * i, cy, button="left", buttons=1)
+        mouse("mouseReleased", cx + 100, cy, button="left", buttons=0, clickCount=1)
+        az = sess.js("ratReplay.state().camera.azimuth_deg")
+        c.check(abs(az - (-115 - math.degrees(100 * 0.008))) < 1.0, f"drag 100 px on the view: camera azimuth -115 -> {az:.1f} deg")
+        mouse("mouseWheel", cx, cy, deltaX=0, deltaY=200)
+        dist = sess.js("ratReplay.state().camera.distance")
+        c.check(abs(dist - 0.6 * math.exp(0.3)) < 1e-3, f"wheel: camera distance 0.6 -> {dist:.3f} m")
+        pb = sess.js("(() => { const r = document.getElementById('play').getBoundingClientRect(); return [r.left + r.width / 2, r.top + r.height / 2]; })()")
+        for typ in ("mousePressed", "mouseReleased"):
+            mouse(typ, pb[0], pb[1], button="left", clickCount=1)
+        on = sess.js("ratReplay.state().playing")
+        for typ in ("mousePressed", "mouseReleased"):
+            mouse(typ, pb[0], pb[1], button="left", clickCount=1)
+        off = sess.js("ratReplay.state().playing")
+        c.check(on is True and off is False, "the play button plays and pauses")
+
         # 4. Playback at the recorded frame rate (a second try if a burst of load spoilt the first).
         fps = rec.fps
         for attempt in (1, 2):
