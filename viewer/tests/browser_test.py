@@ -413,6 +413,16 @@ def run(args):
         rate = (t1 - t0) / (w1 - w0)
         c.check(abs(rate - 1) <= 0.1, f"page time advanced {t1 - t0:.2f} s in {w1 - w0:.2f} s of wall time (x{rate:.3f})")
 
+        # 4b. The other speeds: the page clock runs at 0.25x and 4x the wall clock.
+        for speed in (0.25, 4.0):
+            sess.js(f"ratReplay.seek(1); ratReplay.setSpeed({speed}); ratReplay.play()")
+            w0, t0 = time.monotonic(), sess.js("ratReplay.state().time")
+            time.sleep(1.5)
+            t1, w1 = sess.js("ratReplay.state().time"), time.monotonic()
+            sess.js("ratReplay.pause(); ratReplay.setSpeed(1)")
+            rate = (t1 - t0) / (w1 - w0)
+            c.check(abs(rate / speed - 1) <= 0.1, f"speed {speed:g}x: page time advanced {t1 - t0:.2f} s in {w1 - w0:.2f} s (x{rate:.3f})")
+
         # 5. The screenshot for the README.
         sess.js("document.activeElement.blur(); ratReplay.setMode('side'); ratReplay.setFocus(0)")
         sess.js("ratReplay.setCamera('follow', {distance: 0.55, azimuth_deg: -115, elevation_deg: 20}); ratReplay.seek(5.0)")
