@@ -176,10 +176,14 @@ def centroids(img, rect, hues, min_chroma=24, tol=13.0):
 class Session:
     def __init__(self, chromium, log_path):
         self.browser = cdp.Browser(chromium, log_path=log_path)
-        self.page = cdp.Page(self.browser)
-        for d in ("Page.enable", "Runtime.enable", "Log.enable", "Network.enable"):
-            self.page.send(d)
-        self.page.send("Emulation.setDeviceMetricsOverride", {"width": WIDTH, "height": HEIGHT, "deviceScaleFactor": 1, "mobile": False})
+        try:
+            self.page = cdp.Page(self.browser)
+            for d in ("Page.enable", "Runtime.enable", "Log.enable", "Network.enable"):
+                self.page.send(d)
+            self.page.send("Emulation.setDeviceMetricsOverride", {"width": WIDTH, "height": HEIGHT, "deviceScaleFactor": 1, "mobile": False})
+        except BaseException:
+            self.browser.close()
+            raise
 
     def open(self, url, timeout=30.0):
         start = len(self.browser.events)
