@@ -458,8 +458,13 @@ class TendonPenalty:
     k = 1 / (dmax^2 tc^2 zeta^2), b = 2 / (dmax tc); its static deflection under a load F is
     x = (1 - d) F / (d m_eff k). The penalty uses K = m_eff k d / (1 - d) (same deflection) and the
     critical damping B = 2 sqrt(K m_eff); m_eff = 1 / (J M^-1 J^T) is computed at every step here
-    (an engine without it would use a constant from docs/authors-model.md).
+    (an engine without it would use a constant from docs/authors-model.md). The elastic term
+    saturates at a stretch of `x_sat` (3 mm, 3 times MuJoCo's impedance width and about 4 times the
+    largest stretch of the native limit on the trot): the reference pose starts 4-10 mm past the
+    limits, where the unsaturated penalty (about 100 N) spins the 0.4 N m reels round.
     """
+
+    x_sat = 0.003
 
     def __init__(self, m, names):
         self.ids = [m.tendon(n).id for n in names]
@@ -485,7 +490,7 @@ class TendonPenalty:
             kk = meff * self.k * self.d / (1.0 - self.d)
             bb = 2.0 * math.sqrt(kk * meff)
             v = float(j @ d.qvel)
-            f = max(0.0, kk * x + bb * v)
+            f = max(0.0, kk * min(x, self.x_sat) + bb * v)
             d.qfrc_applied[:] -= f * j
             self.meff_log.append(meff)
 
@@ -493,6 +498,26 @@ class TendonPenalty:
 # --------------------------------------------------------------------------------------------
 # Building, noise, episodes.
 
+def _s_rf_servo_mirrored(spec):
+    """Mirror the RF servo block's box (and so its COM) to the right side, as the LF one."""
+    g = spec.geom("servo_box_fr")
+    g.pos = [-g.pos[0], g.pos[1], g.pos[2]]
+
+
+def _s_hind_frames_level(spec):
+    """Level the hind legs' servo-block frames with the torso (their pitch is 4.9 deg nose-up): the
+    frames `rl`, `rr` turned by a further 4.9 deg about the lateral axis."""
+    for n in ("rl", "rr"):
+        b = spec.body(n)
+        b.alt.euler = [14.9, 0.0, 0.0]  # degrees about their x axis (10 in the published model)
+
+
+VARIANTS["rf_servo_mirrored"] = dict(spec=_s_rf_servo_mirrored,
+                                     doc="the RF servo block mirrored to the right (their model has it "
+                                         "on the centre line)")
+VARIANTS["hind_frames_level"] = dict(spec=_s_hind_frames_level,
+                                     doc="hind leg frames level with the torso instead of 4.9 deg "
+                                         "nose-up (so the hind curve's +5 deg tilt is in the trunk frame)")
 VARIANTS["twin_candidate"] = dict(
     spec=[_v_delete_joints({"neck", "head", "m_ss"} | set(SPINE_JOINTS), {"neck", "head", "spine"}),
           _v_tail_coarse(4)],
@@ -1226,6 +1251,8 @@ def main():
         if args.describe:
             facts = describe(models)
             facts["placeholder_meshes"] = missing
+            facts["authors_commit"] = authors_commit(args.authors)
+            facts["command"] = command_line(sys.argv[1:])
             json.dump(facts, open(args.describe, "w"), indent=1)
             print(f"wrote {args.describe}")
             return
