@@ -110,7 +110,7 @@ struct LegMapper {
 }
 
 /// Output of [`ActionMapper::map`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Mapped {
     /// Joint targets in the crate-wide joint order (rad).
     pub targets: [f64; NUM_JOINTS],
@@ -259,13 +259,30 @@ impl ActionMapper {
     /// happen (checked at construction), so an error means the caller passed a ratio outside it.
     #[inline]
     pub fn map(&self, k: u64, a: [f64; 4]) -> Result<Mapped, KinematicsError> {
-        let row = &self.rows[(k % self.rows.len() as u64) as usize];
         let mut out = Mapped {
             targets: [0.0; NUM_JOINTS],
             motors: [MotorSignals::default(); 4],
             feet: [PlanePoint::default(); 4],
             clipped: 0,
         };
+        self.map_into(k, a, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`map`](Self::map) into a caller's buffer (the env's hot path: no copy of the result).
+    /// `out.clipped` is overwritten, not added to.
+    ///
+    /// # Errors
+    /// As [`map`](Self::map); `out` is then partly written.
+    #[inline(always)]
+    pub(crate) fn map_into(
+        &self,
+        k: u64,
+        a: [f64; 4],
+        out: &mut Mapped,
+    ) -> Result<(), KinematicsError> {
+        let row = &self.rows[(k % self.rows.len() as u64) as usize];
+        out.clipped = 0;
         // The four legs at once, lane by lane (SIMD).
         let mut x = [0.0; 4];
         let mut z = [0.0; 4];
@@ -302,7 +319,7 @@ impl ActionMapper {
             out.motors[i] = m;
             out.clipped += n;
         }
-        Ok(out)
+        Ok(())
     }
 
     /// Joint targets that put every foot at its motion centre (the standing pose).

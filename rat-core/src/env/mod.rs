@@ -8,6 +8,22 @@
 //! A divergence of the simulation ends the episode (`terminated`, with
 //! [`Termination::Diverged`] and its reason in the info) instead of failing the call.
 //!
+//! The env is made of parts, in the manner of dm_control's Physics/Task split and Gymnasium's
+//! wrappers; this module keeps the loop (`reset`, `step`) that drives them:
+//! - the backend: the physics ([`PhysicsBackend`]);
+//! - `action.rs`: an action adapter per action space (hierarchical: 4 ratios for one time
+//!   cluster through the [`ActionMapper`]; joint: 8 motor signals for one physics step), owning
+//!   the physics steps per RL step, the action's bounds and validation, the joint targets and the
+//!   observation's action part;
+//! - `task.rs`: the locomotion task, with the named reward terms ([`RewardTerms`], eq. 13),
+//!   termination ([`Termination`]: fall height, divergence) and the finish line;
+//! - `observation.rs`: the observation's IMU stages (latency, noise, the cluster filter of
+//!   eq. 10-11), each a small stage type, composed in one pipeline;
+//! - `observer.rs`: [`StepObserver`]s the loop calls on every physics step ([`Trace`] is the one
+//!   behind [`Env::set_tracing`]);
+//! - `start.rs`: the seeded start state ([`Env::initial_state`]);
+//! - `result.rs`: what `reset` and `step` return.
+//!
 //! ```
 //! use rat_core::env::Env;
 //! # use rat_core::backend::*; use rat_core::error::BackendError; use rat_core::leg::NUM_JOINTS;
@@ -41,176 +57,30 @@
 //! assert_eq!(out.info.physics_steps, 500 + 47);
 //! ```
 
+mod action;
+mod observation;
+mod observer;
+mod result;
+mod start;
+mod task;
+
+pub use observer::{AsAny, PhysicsStep, StepObserver, Trace, TraceSample, foot_in_hip_plane};
+pub use result::{MAX_OBSERVATION, Observation, ResetInfo, StepInfo, StepResult};
+pub use task::{RewardTerms, Termination};
+
 use crate::backend::{InitialState, PhysicsBackend, SensorFrame};
 use crate::cluster::{ClusterFilter, IncrementalMean, TimeCluster};
-use crate::error::{BackendError, DivergenceReason, EnvError, SpecError};
-use crate::leg::{Leg, NUM_JOINTS};
+use crate::error::{BackendError, EnvError, SpecError};
+use crate::leg::NUM_JOINTS;
 use crate::mapping::ActionMapper;
 use crate::model::RobotModel;
 use crate::scene::CompiledScene;
-use crate::spec::{
-    ActionSpace, EnvSpec, ImuNoiseSpec, MAX_IMU_LATENCY_STEPS, TerrainSpec, VelocityFrame,
-};
-use nalgebra::{UnitQuaternion, Vector3};
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use std::ops::Deref;
-
-/// Largest observation (joint action space).
-pub const MAX_OBSERVATION: usize = 16;
-
-/// An observation vector (12 numbers in the hierarchical space, 16 in the joint space).
-///
-/// Hierarchical layout (eq. 12): `a_t` (4), phase index `i_C`, reward `r`, filtered velocity (3,
-/// m/s), filtered gyro (3, rad/s). Joint layout: the 8 motor signals applied (normalised to
-/// `[-1, 1]`), phase index, reward, velocity (3), gyro (3).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Observation {
-    values: [f64; MAX_OBSERVATION],
-    len: usize,
-}
-
-impl Observation {
-    fn new(len: usize) -> Self {
-        Observation {
-            values: [0.0; MAX_OBSERVATION],
-            len,
-        }
-    }
-
-    /// The numbers.
-    pub fn as_slice(&self) -> &[f64] {
-        &self.values[..self.len]
-    }
-}
-
-impl Deref for Observation {
-    type Target = [f64];
-    fn deref(&self) -> &[f64] {
-        self.as_slice()
-    }
-}
-
-/// The named terms of a step's reward. [`total`](Self::total) is the reward.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct RewardTerms {
-    /// `K_vel V_vel . u_dir` (eq. 13).
-    pub forward_velocity: f64,
-    /// Fall or divergence penalty on the step that ends the episode, else 0.
-    pub termination_penalty: f64,
-}
-
-impl RewardTerms {
-    /// Sum of the terms: the step's reward.
-    pub fn total(&self) -> f64 {
-        self.forward_velocity + self.termination_penalty
-    }
-
-    /// `(name, value)` pairs.
-    pub fn named(&self) -> [(&'static str, f64); 2] {
-        [
-            ("forward_velocity", self.forward_velocity),
-            ("termination_penalty", self.termination_penalty),
-        ]
-    }
-}
-
-/// Why an episode was terminated.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Termination {
-    /// The IMU came closer to the terrain than the fall height.
-    Fell {
-        /// IMU height above the terrain under it (m).
-        height_m: f64,
-    },
-    /// The simulation diverged.
-    Diverged {
-        /// Simulated time (s).
-        sim_time_s: f64,
-        /// What was detected.
-        reason: DivergenceReason,
-    },
-}
-
-/// Everything a step reports besides observation and reward.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StepInfo {
-    /// Named reward terms summing to the reward.
-    pub reward_terms: RewardTerms,
-    /// RL steps since reset (this one included).
-    pub rl_step: u64,
-    /// Simulated time since reset, settling included (s).
-    pub sim_time_s: f64,
-    /// Physics steps since reset, settling included.
-    pub physics_steps: u64,
-    /// Progress along the walking direction since the gait started (m).
-    pub forward_distance_m: f64,
-    /// IMU position in the world (m).
-    pub body_position_m: Vector3<f64>,
-    /// IMU height above the terrain under it (m).
-    pub height_above_terrain_m: f64,
-    /// True once the IMU has crossed the terrain's finish line.
-    pub passed: bool,
-    /// Why the episode ended, if it did.
-    pub termination: Option<Termination>,
-    /// Motor signals clipped to the command range during this step (eq. 1).
-    pub clipped_motor_signals: u32,
-    /// Positive mechanical work of the servos during this step, `sum |tau qdot| dt` (J).
-    pub mechanical_energy_j: f64,
-    /// The last sensor frame of the step.
-    pub sensors: SensorFrame,
-}
-
-/// Result of [`Env::step`] (Gymnasium's five-tuple).
-#[derive(Debug, Clone, PartialEq)]
-pub struct StepResult {
-    /// Observation after the step.
-    pub observation: Observation,
-    /// Reward of the step.
-    pub reward: f64,
-    /// The episode ended in a terminal state (fall, divergence).
-    pub terminated: bool,
-    /// The episode hit its time limit.
-    pub truncated: bool,
-    /// Details.
-    pub info: StepInfo,
-}
-
-/// Information from [`Env::reset`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct ResetInfo {
-    /// The seed used.
-    pub seed: u64,
-    /// The initial state given to the backend.
-    pub initial_state: InitialState,
-    /// Simulated time after settling (s).
-    pub sim_time_s: f64,
-    /// Physics steps of settling.
-    pub physics_steps: u64,
-    /// IMU position after settling: the start of the walk (m).
-    pub start_position_m: Vector3<f64>,
-}
-
-/// One physics step of a trace (see [`Env::set_tracing`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TraceSample {
-    /// Simulated time (s).
-    pub sim_time_s: f64,
-    /// RL step the sample belongs to (1-based; 0 for settling).
-    pub rl_step: u64,
-    /// IMU position (m).
-    pub body_position_m: Vector3<f64>,
-    /// Body orientation.
-    pub orientation: UnitQuaternion<f64>,
-    /// Joint angles (rad).
-    pub joint_positions: [f64; NUM_JOINTS],
-    /// Joint targets sent (rad).
-    pub joint_targets: [f64; NUM_JOINTS],
-    /// Foot contacts, where known.
-    pub foot_contacts: Option<[bool; 4]>,
-    /// Action in effect.
-    pub action: [f64; 8],
-}
+use crate::spec::{ActionSpace, EnvSpec, ImuNoiseSpec, TerrainSpec};
+use action::{ActionAdapter, Adapter};
+use nalgebra::Vector3;
+use observation::{ImuPipeline, ImuSample};
+use start::initial_state;
+use task::LocomotionTask;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Episode {
@@ -227,15 +97,11 @@ struct Episode {
 pub struct Env<B: PhysicsBackend, F: ClusterFilter + Default = IncrementalMean> {
     backend: B,
     scene: CompiledScene,
-    direction: Vector3<f64>,
-    vel_filter: F,
-    gyro_filter: F,
-    true_vel_filter: F,
-    imu: ImuNoiseSpec,
-    noise_rng: ChaCha8Rng,
-    delay: DelayLine,
+    actions: Adapter,
+    task: LocomotionTask,
+    imu: ImuPipeline<F>,
     episode: Option<Episode>,
-    trace: Option<Vec<TraceSample>>,
+    observers: Vec<Box<dyn StepObserver<B>>>,
 }
 
 impl<B: PhysicsBackend> Env<B, IncrementalMean> {
@@ -248,19 +114,14 @@ impl<B: PhysicsBackend> Env<B, IncrementalMean> {
 impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
     /// An env with filter type `F` over a backend built from `scene`.
     pub fn with_filter(backend: B, scene: &CompiledScene) -> Self {
-        let spec = scene.env();
         Env {
             backend,
-            direction: Vector3::from(spec.reward.direction).normalize(),
-            imu: spec.episode.imu,
+            actions: Adapter::new(scene),
+            task: LocomotionTask::new(scene),
+            imu: ImuPipeline::new(scene.env().episode.imu),
             scene: scene.clone(),
-            vel_filter: F::default(),
-            gyro_filter: F::default(),
-            true_vel_filter: F::default(),
-            noise_rng: ChaCha8Rng::seed_from_u64(0),
-            delay: DelayLine::default(),
             episode: None,
-            trace: None,
+            observers: Vec::new(),
         }
     }
 
@@ -311,94 +172,113 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
 
     /// The action space.
     pub fn action_space(&self) -> ActionSpace {
-        self.scene.env().action_space
+        self.actions.space()
     }
 
     /// Physics steps per `step` call: `n_step` (hierarchical) or 1 (joint).
     pub fn physics_steps_per_step(&self) -> u32 {
-        match self.scene.env().action_space {
-            ActionSpace::Hierarchical => self.scene.cluster().n_step(),
-            ActionSpace::Joint => 1,
-        }
+        self.actions.physics_steps()
     }
 
     /// `step` calls until truncation.
     pub fn max_steps(&self) -> u64 {
-        let n = u64::from(self.scene.env().episode.max_rl_steps);
-        match self.scene.env().action_space {
-            ActionSpace::Hierarchical => n,
-            ActionSpace::Joint => n * u64::from(self.scene.cluster().n_step()),
-        }
+        self.actions
+            .max_steps(self.scene.env().episode.max_rl_steps)
     }
 
-    /// Changes the IMU noise and latency from the next `reset` on (domain randomisation).
+    /// Changes the IMU noise and latency (domain randomisation; meant to be called before a
+    /// `reset`: within an episode the following samples see the new values at once).
     ///
     /// # Errors
     /// [`SpecError::Invalid`] for negative deviations or too long a latency.
     pub fn set_imu_noise(&mut self, imu: ImuNoiseSpec) -> Result<(), SpecError> {
         imu.validate()?;
-        self.imu = imu;
+        self.imu.configure(imu);
         Ok(())
     }
 
     /// The IMU noise in effect.
     pub fn imu_noise(&self) -> ImuNoiseSpec {
-        self.imu
+        self.imu.spec()
+    }
+
+    /// Adds an observer the loop calls at every reset and after every physics step, after the
+    /// observers added before it.
+    pub fn add_observer(&mut self, observer: impl StepObserver<B> + 'static) {
+        self.observers.push(Box::new(observer));
+    }
+
+    /// The first observer of type `O`, if any.
+    pub fn observer<O: StepObserver<B> + 'static>(&self) -> Option<&O> {
+        self.observers
+            .iter()
+            .find_map(|o| (**o).as_any().downcast_ref::<O>())
+    }
+
+    /// Removes the first observer of type `O` and returns it.
+    pub fn remove_observer<O: StepObserver<B> + 'static>(&mut self) -> Option<O> {
+        let i = self
+            .observers
+            .iter()
+            .position(|o| (**o).as_any().is::<O>())?;
+        self.observers
+            .remove(i)
+            .into_any()
+            .downcast::<O>()
+            .ok()
+            .map(|o| *o)
     }
 
     /// Records every physics step into a trace (allocates; off by default). Cleared by `reset`.
+    /// Turning it on again starts an empty trace.
     pub fn set_tracing(&mut self, on: bool) {
-        self.trace = on.then(Vec::new);
+        self.remove_observer::<Trace>();
+        if on {
+            self.add_observer(Trace::default());
+        }
     }
 
     /// The trace since the last reset, if tracing is on.
     pub fn trace(&self) -> Option<&[TraceSample]> {
-        self.trace.as_deref()
+        self.observer::<Trace>().map(Trace::samples)
     }
 
-    /// The initial state for `seed`: the standing pose on the terrain with the spec's noise.
+    /// The initial state for `seed`: the standing pose on the terrain with the spec's noise, drawn
+    /// in the order `x`, `y`, yaw, joints; the lowest foot point 1 mm above the terrain.
     pub fn initial_state(&self, seed: u64) -> InitialState {
-        let noise = self.scene.env().episode.init_noise;
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut u = |h: f64| {
-            if h > 0.0 {
-                rng.random_range(-h..=h)
-            } else {
-                0.0
-            }
-        };
-        let dx = u(noise.position_xy_m);
-        let dy = u(noise.position_xy_m);
-        let yaw = u(noise.yaw_rad);
-        let mut joints = self.scene.stand();
-        for (j, q) in joints.iter_mut().enumerate() {
-            let (lo, hi) = self.scene.model().joints[j].range_rad;
-            *q = (*q + u(noise.joint_rad)).clamp(lo, hi);
+        initial_state(&self.scene, seed)
+    }
+
+    #[inline]
+    fn notify(
+        &mut self,
+        frame: &SensorFrame,
+        rl_step: u64,
+        physics_step: u64,
+        targets: &[f64; NUM_JOINTS],
+        action: &[f64; 8],
+    ) {
+        if self.observers.is_empty() {
+            return;
         }
-        // Lowest foot point (capsule radius below the foot tip) on the terrain, plus 1 mm.
-        let feet = self.scene.model().feet_in_trunk(&joints);
-        let rot = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
-        let r = self.scene.model().bodies[self.scene.model().feet[0].body].geoms
-            [self.scene.model().feet[0].geom]
-            .shape;
-        let radius = match r {
-            crate::model::GeomShape::Capsule { radius, .. } => radius,
-            _ => 0.0,
+        let step = PhysicsStep {
+            rl_step,
+            physics_step,
+            sensors: frame,
+            joint_targets: targets,
+            action,
         };
-        let z = feet
-            .iter()
-            .map(|f| {
-                let w = rot * f;
-                self.scene.terrain().height_at(dx + w.x, dy + w.y) - w.z + radius
-            })
-            .fold(f64::NEG_INFINITY, f64::max)
-            + 0.001;
-        InitialState {
-            body_position_m: Vector3::new(dx, dy, z) - rot * self.scene.model().imu_position,
-            body_orientation: rot,
-            joint_angles: joints,
-            joint_targets: joints,
+        for o in &mut self.observers {
+            o.on_physics_step(&step, &mut self.backend);
         }
+    }
+
+    #[inline]
+    fn push_imu(&mut self, frame: &SensorFrame) {
+        self.imu.push(ImuSample {
+            velocity: self.task.velocity(frame),
+            gyro: frame.imu_gyro_body,
+        });
     }
 
     /// Starts an episode: resets the backend to the seeded initial state, holds the standing pose
@@ -409,18 +289,15 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
     pub fn reset(&mut self, seed: u64) -> Result<(Observation, ResetInfo), EnvError> {
         let initial = self.initial_state(seed);
         self.episode = None;
-        if let Some(t) = self.trace.as_mut() {
-            t.clear();
+        for o in &mut self.observers {
+            o.on_reset(seed, &initial);
         }
+        let stand = self.scene.stand();
         self.backend.reset(&initial)?;
-        self.backend.set_joint_targets(&self.scene.stand());
+        self.backend.set_joint_targets(&stand);
         let settle = self.scene.env().episode.settle_steps;
-        let window = u64::from(self.physics_steps_per_step());
-        self.vel_filter.reset();
-        self.gyro_filter.reset();
-        self.true_vel_filter.reset();
-        self.noise_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9E37_79B9_7F4A_7C15);
-        self.delay.clear();
+        let window = u64::from(self.actions.physics_steps());
+        self.imu.reset(seed);
         let mut frame = self.backend.sensors()?;
         for k in 0..settle {
             self.backend.step()?;
@@ -433,17 +310,21 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
                 }));
             }
             if u64::from(settle - k) <= window {
-                self.push_filters(&frame);
+                self.push_imu(&frame);
             }
-            self.record(&frame, 0, &self.scene.stand(), [0.0; 8]);
+            self.notify(&frame, 0, u64::from(k) + 1, &stand, &[0.0; 8]);
         }
-        let mut obs = Observation::new(self.scene.env().action_space.observation_dim());
-        let (v, g) = if settle > 0 {
-            (self.vel_filter.value(), self.gyro_filter.value())
+        let space = self.actions.space();
+        let mut obs = Observation::new(space.observation_dim());
+        let imu = if settle > 0 {
+            self.imu.observed_raw()
         } else {
-            (self.frame_velocity(&frame), frame.imu_gyro_body)
+            ImuSample {
+                velocity: self.task.velocity(&frame),
+                gyro: frame.imu_gyro_body,
+            }
         };
-        self.fill_tail(&mut obs, 0, 0.0, v, g);
+        obs.fill_tail(space.action_dim(), 0, 0.0, imu);
         let start = frame.imu_position_world;
         self.episode = Some(Episode {
             rl_step: 0,
@@ -466,96 +347,6 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
         ))
     }
 
-    fn frame_velocity(&self, f: &SensorFrame) -> Vector3<f64> {
-        match self.scene.env().reward.velocity_frame {
-            VelocityFrame::World => f.imu_velocity_world(),
-            VelocityFrame::Body => f.imu_velocity_body,
-        }
-    }
-
-    #[inline]
-    fn push_filters(&mut self, f: &SensorFrame) {
-        let v = self.frame_velocity(f);
-        let g = f.imu_gyro_body;
-        self.true_vel_filter.push(v);
-        let (mut ov, mut og) = if self.imu.latency_steps > 0 {
-            self.delay.push(v, g, self.imu.latency_steps)
-        } else {
-            (v, g)
-        };
-        if self.imu.velocity_std_mps > 0.0 {
-            ov += gaussian3(&mut self.noise_rng) * self.imu.velocity_std_mps;
-        }
-        if self.imu.gyro_std_radps > 0.0 {
-            og += gaussian3(&mut self.noise_rng) * self.imu.gyro_std_radps;
-        }
-        self.vel_filter.push(ov);
-        self.gyro_filter.push(og);
-    }
-
-    fn record(
-        &mut self,
-        f: &SensorFrame,
-        rl_step: u64,
-        targets: &[f64; NUM_JOINTS],
-        action: [f64; 8],
-    ) {
-        if let Some(t) = self.trace.as_mut() {
-            t.push(TraceSample {
-                sim_time_s: f.sim_time_s,
-                rl_step,
-                body_position_m: f.imu_position_world,
-                orientation: f.orientation,
-                joint_positions: f.joint_positions,
-                joint_targets: *targets,
-                foot_contacts: f.foot_contacts,
-                action,
-            });
-        }
-    }
-
-    /// Writes phase index, reward, velocity and gyro after the action part.
-    fn fill_tail(
-        &self,
-        obs: &mut Observation,
-        phase: u32,
-        reward: f64,
-        v: Vector3<f64>,
-        g: Vector3<f64>,
-    ) {
-        let n = self.scene.env().action_space.action_dim();
-        obs.values[n] = f64::from(phase);
-        obs.values[n + 1] = reward;
-        obs.values[n + 2..n + 5].copy_from_slice(v.as_slice());
-        obs.values[n + 5..n + 8].copy_from_slice(g.as_slice());
-    }
-
-    fn validate_action(&self, action: &[f64]) -> Result<(), EnvError> {
-        let space = self.scene.env().action_space;
-        if action.len() != space.action_dim() {
-            return Err(EnvError::ActionLength {
-                expected: space.action_dim(),
-                got: action.len(),
-                mode: space.name(),
-            });
-        }
-        let (low, high) = space.action_bounds();
-        for (index, &value) in action.iter().enumerate() {
-            if !value.is_finite() {
-                return Err(EnvError::ActionNotFinite { index, value });
-            }
-            if !(low..=high).contains(&value) {
-                return Err(EnvError::ActionOutOfRange {
-                    index,
-                    value,
-                    low,
-                    high,
-                });
-            }
-        }
-        Ok(())
-    }
-
     /// Advances one RL step (a time cluster, or one physics step in the joint space).
     ///
     /// # Errors
@@ -567,48 +358,29 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             Some(ep) if !ep.done => ep,
             _ => return Err(EnvError::NeedsReset),
         };
-        self.validate_action(action)?;
-        let space = self.scene.env().action_space;
-        let n = self.physics_steps_per_step();
+        self.actions.validate(action)?;
+        let n = self.actions.physics_steps();
         let phase = self.scene.cluster().phase_index(ep.rl_step);
         let dt = self.scene.timestep_s();
         let mut a = [0.0; 8];
         a[..action.len()].copy_from_slice(action);
-        let (joint_targets, joint_clipped) = match space {
-            ActionSpace::Joint => {
-                let (lo, hi) = self.scene.mapper().command_range();
-                let mut m = [0.0; NUM_JOINTS];
-                for (mi, ai) in m.iter_mut().zip(action) {
-                    *mi = lo + (ai + 1.0) * 0.5 * (hi - lo);
-                }
-                self.scene.mapper().motors_to_targets(&m)
-            }
-            ActionSpace::Hierarchical => ([0.0; NUM_JOINTS], 0),
-        };
-        let ratios = [a[0], a[1], a[2], a[3]];
-        self.vel_filter.reset();
-        self.gyro_filter.reset();
-        self.true_vel_filter.reset();
-        let mut clipped = joint_clipped;
+        let mut clipped = self.actions.begin(self.scene.mapper(), action);
+        self.imu.begin_step();
         let mut energy = 0.0;
-        let mut termination = None;
+        let mut diverged = None;
         let mut frame = ep.last_frame;
+        let mut targets = [0.0; NUM_JOINTS];
         for _ in 0..n {
-            let targets = match space {
-                ActionSpace::Hierarchical => {
-                    let m = self.scene.mapper().map(ep.gait_step, ratios)?;
-                    clipped += m.clipped;
-                    m.targets
-                }
-                ActionSpace::Joint => joint_targets,
-            };
+            clipped += self
+                .actions
+                .targets(self.scene.mapper(), ep.gait_step, &mut targets)?;
             self.backend.set_joint_targets(&targets);
             match self.backend.step() {
                 Ok(()) => {}
                 Err(BackendError::Diverged {
                     sim_time_s, reason, ..
                 }) => {
-                    termination = Some(Termination::Diverged { sim_time_s, reason });
+                    diverged = Some(Termination::Diverged { sim_time_s, reason });
                     break;
                 }
                 Err(e) => return Err(e.into()),
@@ -617,57 +389,35 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             ep.physics_steps += 1;
             let f = self.backend.sensors()?;
             if let Some(reason) = f.non_finite() {
-                termination = Some(Termination::Diverged {
+                diverged = Some(Termination::Diverged {
                     sim_time_s: f.sim_time_s,
                     reason,
                 });
                 break;
             }
             frame = f;
-            self.push_filters(&frame);
+            self.push_imu(&frame);
             for j in 0..NUM_JOINTS {
                 energy += (frame.joint_torques[j] * frame.joint_velocities[j]).abs() * dt;
             }
-            ep.passed |= frame.imu_position_world.x >= self.scene.terrain().finish_line_x_m;
-            self.record(&frame, ep.rl_step + 1, &targets, a);
+            ep.passed |= self.task.crossed_finish_line(&frame);
+            self.notify(&frame, ep.rl_step + 1, ep.physics_steps, &targets, &a);
         }
         ep.rl_step += 1;
-        let v = if self.vel_filter.count() > 0 {
-            self.vel_filter.value()
-        } else {
-            Vector3::zeros()
-        };
-        let g = if self.gyro_filter.count() > 0 {
-            self.gyro_filter.value()
-        } else {
-            Vector3::zeros()
-        };
-        let v_true = if self.true_vel_filter.count() > 0 {
-            self.true_vel_filter.value()
-        } else {
-            Vector3::zeros()
-        };
-        let pos = frame.imu_position_world;
-        let height = pos.z - self.scene.terrain().height_at(pos.x, pos.y);
-        let mut terms = RewardTerms {
-            forward_velocity: self.scene.env().reward.k_vel * v_true.dot(&self.direction),
-            termination_penalty: 0.0,
-        };
-        if termination.is_some() {
-            terms.termination_penalty = self.scene.env().episode.divergence_penalty;
-        } else if height < self.scene.env().episode.fall_height_m {
-            terms.termination_penalty = self.scene.env().episode.fall_penalty;
-            termination = Some(Termination::Fell { height_m: height });
-        }
-        let reward = terms.total();
-        let terminated = termination.is_some();
+        let imu = self.imu.observed();
+        let judged = self.task.judge(&frame, self.imu.true_velocity(), diverged);
+        let reward = judged.terms.total();
+        let terminated = judged.termination.is_some();
         let truncated = !terminated && ep.rl_step >= self.max_steps();
         ep.done = terminated || truncated;
         ep.last_frame = frame;
+        let space = self.actions.space();
         let mut obs = Observation::new(space.observation_dim());
-        obs.values[..action.len()].copy_from_slice(action);
-        self.fill_tail(&mut obs, phase, reward, v, g);
-        let forward = (pos - ep.start).dot(&self.direction);
+        self.actions
+            .observe(action, obs.action_part_mut(space.action_dim()));
+        obs.fill_tail(space.action_dim(), phase, reward, imu);
+        let pos = frame.imu_position_world;
+        let forward = self.task.forward_distance(pos, ep.start);
         self.episode = Some(ep);
         Ok(StepResult {
             observation: obs,
@@ -675,15 +425,15 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             terminated,
             truncated,
             info: StepInfo {
-                reward_terms: terms,
+                reward_terms: judged.terms,
                 rl_step: ep.rl_step,
                 sim_time_s: frame.sim_time_s,
                 physics_steps: ep.physics_steps,
                 forward_distance_m: forward,
                 body_position_m: pos,
-                height_above_terrain_m: height,
+                height_above_terrain_m: judged.height_above_terrain_m,
                 passed: ep.passed,
-                termination,
+                termination: judged.termination,
                 clipped_motor_signals: clipped,
                 mechanical_energy_j: energy,
                 sensors: frame,
@@ -691,71 +441,12 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
         })
     }
 }
-
-/// A fixed-capacity delay line of IMU samples (no allocation).
-#[derive(Debug, Clone, Copy)]
-struct DelayLine {
-    buf: [(Vector3<f64>, Vector3<f64>); MAX_IMU_LATENCY_STEPS as usize + 1],
-    len: usize,
-    head: usize,
-}
-
-impl Default for DelayLine {
-    fn default() -> Self {
-        DelayLine {
-            buf: [(Vector3::zeros(), Vector3::zeros()); MAX_IMU_LATENCY_STEPS as usize + 1],
-            len: 0,
-            head: 0,
-        }
-    }
-}
-
-impl DelayLine {
-    fn clear(&mut self) {
-        self.len = 0;
-        self.head = 0;
-    }
-
-    /// Stores a sample and returns the one `latency` samples older (the oldest while filling up).
-    fn push(
-        &mut self,
-        v: Vector3<f64>,
-        g: Vector3<f64>,
-        latency: u32,
-    ) -> (Vector3<f64>, Vector3<f64>) {
-        let cap = self.buf.len();
-        self.buf[self.head] = (v, g);
-        self.len = (self.len + 1).min(cap);
-        let lag = (latency as usize).min(self.len - 1);
-        let idx = (self.head + cap - lag) % cap;
-        self.head = (self.head + 1) % cap;
-        self.buf[idx]
-    }
-}
-
-/// Three independent standard normal numbers (Box-Muller).
-fn gaussian3(rng: &mut ChaCha8Rng) -> Vector3<f64> {
-    let mut n = || {
-        let u1: f64 = 1.0 - rng.random::<f64>();
-        let u2: f64 = rng.random::<f64>();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    };
-    Vector3::new(n(), n(), n())
-}
-
-/// Leg order helper for reports: the foot point of `leg` in its hip's plane for joint angles `q`.
-pub fn foot_in_hip_plane(
-    model: &RobotModel,
-    q: &[f64; NUM_JOINTS],
-    leg: Leg,
-) -> crate::kinematics::PlanePoint {
-    model.geometry[leg.index()].foot_from_joints(RobotModel::leg_joints(q, leg))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::backend::MockBackend;
+    use crate::error::DivergenceReason;
+    use crate::leg::Leg;
     use crate::spec::{CurvesSpec, Scene};
     use std::sync::atomic::{AtomicU64, Ordering};
     use std::sync::{Arc, Mutex};
