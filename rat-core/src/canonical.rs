@@ -209,7 +209,7 @@ impl SlidingBoxSpec {
     }
 
     /// Deceleration along the slope, `g (mu cos a - sin a)` (m/s^2); `None` if the box would not stop.
-    pub fn deceleration(&self, g: f64) -> Option<f64> {
+    pub(crate) fn deceleration(&self, g: f64) -> Option<f64> {
         let a = self.slope_deg.to_radians();
         let d = g * (self.friction * a.cos() - a.sin());
         (d > 0.0).then_some(d)
@@ -224,7 +224,7 @@ impl SlidingBoxSpec {
 
 impl PendulumSpec {
     /// Moment of inertia about the hinge (kg m^2).
-    pub fn inertia(&self) -> f64 {
+    pub(crate) fn inertia(&self) -> f64 {
         self.mass_kg * (self.length_m.powi(2) + 0.4 * self.bob_radius_m.powi(2))
     }
 
@@ -235,14 +235,14 @@ impl PendulumSpec {
     }
 
     /// Angle from hanging down, about `+y`, of a bob at `position` (rad).
-    pub fn angle_of(&self, position: &Vector3<f64>) -> f64 {
+    pub(crate) fn angle_of(&self, position: &Vector3<f64>) -> f64 {
         let r = position - Vector3::new(0.0, 0.0, self.pivot_height_m);
         // Rotation about +y maps (0, 0, -L) to (-L sin t, 0, -L cos t).
         (-r.x).atan2(-r.z)
     }
 
     /// Total mechanical energy of a sample with the hinge as height reference (J).
-    pub fn energy(&self, s: &BodySample, g: f64) -> f64 {
+    pub(crate) fn energy(&self, s: &BodySample, g: f64) -> f64 {
         let omega = s.angular_velocity.y;
         0.5 * self.inertia() * omega * omega
             + self.mass_kg * g * (s.position.z - self.pivot_height_m)
@@ -260,7 +260,7 @@ impl PendulumSpec {
 }
 
 /// Complete elliptic integral of the first kind `K(k)` by the arithmetic-geometric mean.
-pub fn elliptic_k(k: f64) -> f64 {
+fn elliptic_k(k: f64) -> f64 {
     let (mut a, mut b) = (1.0f64, (1.0 - k * k).max(0.0).sqrt());
     for _ in 0..40 {
         let (na, nb) = ((a + b) / 2.0, (a * b).sqrt());

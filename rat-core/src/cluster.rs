@@ -64,7 +64,7 @@ impl TimeCluster {
     /// # Errors
     /// [`TimingError::NonPositive`] for a non-positive frequency, timestep or `n_div`;
     /// [`TimingError::NotWhole`] when [`CycleTiming::Eq9`] gives no positive whole number.
-    pub fn from_gait(
+    pub(crate) fn from_gait(
         timing: CycleTiming,
         n_div: u32,
         timestep_s: f64,

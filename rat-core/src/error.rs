@@ -1,6 +1,7 @@
 //! Typed errors of the crate. Every variant names what went wrong, where, and the offending value.
 
 use crate::leg::Leg;
+use crate::spec::ActionSpace;
 use std::path::PathBuf;
 use thiserror::Error;
 
@@ -45,6 +46,12 @@ pub enum SpecError {
         name: String,
         /// The shipped terrain names.
         known: Vec<String>,
+    },
+    /// An action space name that does not exist.
+    #[error("unknown action space `{name}`; use `hierarchical` or `joint`")]
+    UnknownActionSpace {
+        /// The requested name.
+        name: String,
     },
     /// A gait preset name that does not exist.
     #[error("unknown gait `{name}`; known gaits: {}", known.join(", "))]
@@ -226,14 +233,14 @@ pub enum BackendError {
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum EnvError {
     /// The action has the wrong number of components.
-    #[error("action has {got} components, the {mode} action space needs {expected}")]
+    #[error("action has {got} components, the {space} action space needs {expected}")]
     ActionLength {
         /// Expected length.
         expected: usize,
         /// Received length.
         got: usize,
-        /// Action space name.
-        mode: &'static str,
+        /// The env's action space.
+        space: ActionSpace,
     },
     /// An action component is NaN or infinite.
     #[error("action component {index} is not finite ({value})")]
@@ -314,9 +321,9 @@ pub enum RolloutError {
         /// Policy name.
         policy: String,
         /// The policy's space.
-        policy_space: &'static str,
+        policy_space: ActionSpace,
         /// The env's space.
-        env_space: &'static str,
+        env_space: ActionSpace,
     },
 }
 

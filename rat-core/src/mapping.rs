@@ -39,7 +39,7 @@ pub struct MotionCurve {
 
 impl MotionCurve {
     /// The curve of a spec.
-    pub fn new(spec: &CurveSpec) -> Self {
+    pub(crate) fn new(spec: &CurveSpec) -> Self {
         let (s, c) = spec.tilt_deg.to_radians().sin_cos();
         MotionCurve {
             centre: PlanePoint::new(spec.centre_m[0], spec.centre_m[1]),
@@ -59,7 +59,7 @@ impl MotionCurve {
     /// `B(theta)`: polar radius of the untilted curve at phase `theta` (m): the half-ellipse with
     /// semi-axes `(half_length, swing_height)` for `sin(theta) >= 0`, `(half_length, stance_depth)`
     /// otherwise.
-    pub fn boundary_radius(&self, theta: f64) -> f64 {
+    pub(crate) fn boundary_radius(&self, theta: f64) -> f64 {
         let (s, c) = theta.sin_cos();
         let b = if s >= 0.0 {
             self.swing_height
@@ -71,7 +71,7 @@ impl MotionCurve {
     }
 
     /// Unit direction of phase `theta` from the centre after the tilt, in leg coordinates.
-    pub fn direction(&self, theta: f64) -> PlanePoint {
+    pub(crate) fn direction(&self, theta: f64) -> PlanePoint {
         let (s, c) = theta.sin_cos();
         let (x, z) = (-c, s);
         PlanePoint::new(
@@ -89,7 +89,7 @@ impl MotionCurve {
 }
 
 /// Gait phase of eq. 5 at physics step `k` of the gait for a leg with offset `phi` (cycles).
-pub fn phase(k: u64, steps_per_cycle: u32, phi: f64) -> f64 {
+pub(crate) fn phase(k: u64, steps_per_cycle: u32, phi: f64) -> f64 {
     let n = u64::from(steps_per_cycle);
     let frac = (k % n) as f64 / n as f64 + phi;
     2.0 * PI * (frac - frac.floor())

@@ -504,7 +504,7 @@ impl RobotModel {
     }
 
     /// Joint angles of `leg` from a full joint vector.
-    pub fn leg_joints(q: &[f64; NUM_JOINTS], leg: Leg) -> JointAngles {
+    pub(crate) fn leg_joints(q: &[f64; NUM_JOINTS], leg: Leg) -> JointAngles {
         JointAngles {
             hip: q[2 * leg.index()],
             knee: q[2 * leg.index() + 1],

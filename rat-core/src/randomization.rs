@@ -66,7 +66,7 @@ impl Range {
     }
 
     /// Whether the range is a single value.
-    pub fn is_fixed(&self) -> bool {
+    pub(crate) fn is_fixed(&self) -> bool {
         self.low == self.high
     }
 }

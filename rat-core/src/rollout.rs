@@ -80,8 +80,8 @@ pub fn rollout_observed<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy
     if policy.action_space() != space {
         return Err(RolloutError::ActionSpace {
             policy: policy.name().to_string(),
-            policy_space: policy.action_space().name(),
-            env_space: space.name(),
+            policy_space: policy.action_space(),
+            env_space: space,
         });
     }
     let (mut obs, info) = env.reset(seed)?;

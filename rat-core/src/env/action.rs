@@ -47,7 +47,7 @@ pub(crate) trait ActionAdapter: Send {
             return Err(EnvError::ActionLength {
                 expected,
                 got: action.len(),
-                mode: self.space().name(),
+                space: self.space(),
             });
         }
         let (low, high) = self.bounds();
@@ -304,7 +304,7 @@ mod tests {
             Err(EnvError::ActionLength {
                 expected: 4,
                 got: 8,
-                mode: "hierarchical"
+                space: ActionSpace::Hierarchical
             })
         );
         assert!(matches!(

@@ -76,15 +76,22 @@ impl ActionSpace {
     }
 }
 
+impl std::fmt::Display for ActionSpace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 impl std::str::FromStr for ActionSpace {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = SpecError;
+    /// `"hierarchical"` or `"joint"`; anything else is [`SpecError::UnknownActionSpace`].
+    fn from_str(s: &str) -> Result<Self, SpecError> {
         match s {
             "hierarchical" => Ok(ActionSpace::Hierarchical),
             "joint" => Ok(ActionSpace::Joint),
-            _ => Err(format!(
-                "unknown action space `{s}`; use `hierarchical` or `joint`"
-            )),
+            _ => Err(SpecError::UnknownActionSpace {
+                name: s.to_string(),
+            }),
         }
     }
 }
@@ -235,7 +242,7 @@ impl ImuNoiseSpec {
     ///
     /// # Errors
     /// [`SpecError::Invalid`] for negative or non-finite deviations or a latency above the maximum.
-    pub fn validate(&self) -> Result<(), SpecError> {
+    pub(crate) fn validate(&self) -> Result<(), SpecError> {
         check_non_negative(WHAT, "episode.imu.velocity_std_mps", self.velocity_std_mps)?;
         check_non_negative(WHAT, "episode.imu.gyro_std_radps", self.gyro_std_radps)?;
         if self.latency_steps > MAX_IMU_LATENCY_STEPS {
@@ -410,5 +417,18 @@ mod tests {
         let mut e = EnvSpec::shipped();
         e.gait.phase_offsets[2] = 1.5;
         assert!(e.validate().is_err());
+    }
+
+    #[test]
+    fn action_spaces_parse_and_print_their_names() {
+        for space in [ActionSpace::Hierarchical, ActionSpace::Joint] {
+            assert_eq!(space.to_string().parse::<ActionSpace>().unwrap(), space);
+        }
+        let e = "torque".parse::<ActionSpace>().unwrap_err();
+        assert!(matches!(&e, SpecError::UnknownActionSpace { name } if name == "torque"));
+        assert_eq!(
+            e.to_string(),
+            "unknown action space `torque`; use `hierarchical` or `joint`"
+        );
     }
 }

@@ -122,7 +122,7 @@ impl GaitSpec {
     ///
     /// # Errors
     /// [`SpecError::Invalid`] for offsets outside `[0, 1)` or a non-positive `n_div` or frequency.
-    pub fn validate(&self) -> Result<(), SpecError> {
+    pub(crate) fn validate(&self) -> Result<(), SpecError> {
         for (i, p) in self.phase_offsets.iter().enumerate() {
             if !(p.is_finite() && (0.0..1.0).contains(p)) {
                 return Err(SpecError::invalid(

@@ -20,8 +20,8 @@ pub use env::{
 };
 pub use gait::{CycleTiming, GaitSpec};
 pub use robot::{
-    ContactSpec, Friction, LegDesign, LegsSpec, PartSpec, RobotSpec, ServoSpec, Shape,
-    SimulationSpec, TrunkSpec,
+    ContactSpec, Friction, FrictionCombine, LegDesign, LegsSpec, PartSpec, RobotSpec, ServoSpec,
+    Shape, SimulationSpec, TrunkSpec,
 };
 pub use terrain::{Obstacle, TerrainShape, TerrainSpec};
 

@@ -171,7 +171,27 @@ pub struct Friction {
     pub rolling: f64,
 }
 
+/// How the friction of a contact pair follows from the frictions of its two geoms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FrictionCombine {
+    /// The element-wise maximum: MuJoCo's rule, Rapier's `CoefficientCombineRule::Max`; PyBullet's
+    /// product rule is made to give it (see `rat-pybullet`'s friction planning).
+    Max,
+}
+
+impl FrictionCombine {
+    /// The pair's coefficient from the two geoms' coefficients.
+    pub fn apply(self, a: f64, b: f64) -> f64 {
+        match self {
+            FrictionCombine::Max => a.max(b),
+        }
+    }
+}
+
 impl Friction {
+    /// The pair rule of the specs, which every backend reproduces.
+    pub const COMBINE: FrictionCombine = FrictionCombine::Max;
+
     /// Pure sliding friction.
     pub const fn sliding(mu: f64) -> Self {
         Friction {
@@ -181,12 +201,13 @@ impl Friction {
         }
     }
 
-    /// The friction of a contact pair under the max rule used by every backend.
+    /// The friction of a contact pair under the specs' rule, [`Friction::COMBINE`].
     pub fn combine(self, other: Friction) -> Friction {
+        let rule = Friction::COMBINE;
         Friction {
-            sliding: self.sliding.max(other.sliding),
-            torsional: self.torsional.max(other.torsional),
-            rolling: self.rolling.max(other.rolling),
+            sliding: rule.apply(self.sliding, other.sliding),
+            torsional: rule.apply(self.torsional, other.torsional),
+            rolling: rule.apply(self.rolling, other.rolling),
         }
     }
 
@@ -363,6 +384,27 @@ impl RobotSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pair_friction_is_the_element_wise_maximum() {
+        let foot = Friction {
+            sliding: 1.4,
+            torsional: 0.0,
+            rolling: 0.002,
+        };
+        let ground = Friction {
+            sliding: 1.0,
+            torsional: 0.01,
+            rolling: 0.0,
+        };
+        assert_eq!(Friction::COMBINE, FrictionCombine::Max);
+        let pair = foot.combine(ground);
+        assert_eq!(pair, ground.combine(foot));
+        assert_eq!(
+            (pair.sliding, pair.torsional, pair.rolling),
+            (1.4, 0.01, 0.002)
+        );
+    }
 
     #[test]
     fn shipped_spec_has_the_authors_figures() {
