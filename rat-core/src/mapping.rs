@@ -39,7 +39,7 @@ pub struct MotionCurve {
 
 impl MotionCurve {
     /// The curve of a spec.
-    pub fn new(spec: &CurveSpec) -> Self {
+    pub(crate) fn new(spec: &CurveSpec) -> Self {
         let (s, c) = spec.tilt_deg.to_radians().sin_cos();
         MotionCurve {
             centre: PlanePoint::new(spec.centre_m[0], spec.centre_m[1]),
@@ -59,7 +59,7 @@ impl MotionCurve {
     /// `B(theta)`: polar radius of the untilted curve at phase `theta` (m): the half-ellipse with
     /// semi-axes `(half_length, swing_height)` for `sin(theta) >= 0`, `(half_length, stance_depth)`
     /// otherwise.
-    pub fn boundary_radius(&self, theta: f64) -> f64 {
+    pub(crate) fn boundary_radius(&self, theta: f64) -> f64 {
         let (s, c) = theta.sin_cos();
         let b = if s >= 0.0 {
             self.swing_height
@@ -71,7 +71,7 @@ impl MotionCurve {
     }
 
     /// Unit direction of phase `theta` from the centre after the tilt, in leg coordinates.
-    pub fn direction(&self, theta: f64) -> PlanePoint {
+    pub(crate) fn direction(&self, theta: f64) -> PlanePoint {
         let (s, c) = theta.sin_cos();
         let (x, z) = (-c, s);
         PlanePoint::new(
@@ -89,7 +89,7 @@ impl MotionCurve {
 }
 
 /// Gait phase of eq. 5 at physics step `k` of the gait for a leg with offset `phi` (cycles).
-pub fn phase(k: u64, steps_per_cycle: u32, phi: f64) -> f64 {
+pub(crate) fn phase(k: u64, steps_per_cycle: u32, phi: f64) -> f64 {
     let n = u64::from(steps_per_cycle);
     let frac = (k % n) as f64 / n as f64 + phi;
     2.0 * PI * (frac - frac.floor())
@@ -110,7 +110,7 @@ struct LegMapper {
 }
 
 /// Output of [`ActionMapper::map`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Mapped {
     /// Joint targets in the crate-wide joint order (rad).
     pub targets: [f64; NUM_JOINTS],
@@ -259,13 +259,30 @@ impl ActionMapper {
     /// happen (checked at construction), so an error means the caller passed a ratio outside it.
     #[inline]
     pub fn map(&self, k: u64, a: [f64; 4]) -> Result<Mapped, KinematicsError> {
-        let row = &self.rows[(k % self.rows.len() as u64) as usize];
         let mut out = Mapped {
             targets: [0.0; NUM_JOINTS],
             motors: [MotorSignals::default(); 4],
             feet: [PlanePoint::default(); 4],
             clipped: 0,
         };
+        self.map_into(k, a, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`map`](Self::map) into a caller's buffer (the env's hot path: no copy of the result).
+    /// `out.clipped` is overwritten, not added to.
+    ///
+    /// # Errors
+    /// As [`map`](Self::map); `out` is then partly written.
+    #[inline(always)]
+    pub(crate) fn map_into(
+        &self,
+        k: u64,
+        a: [f64; 4],
+        out: &mut Mapped,
+    ) -> Result<(), KinematicsError> {
+        let row = &self.rows[(k % self.rows.len() as u64) as usize];
+        out.clipped = 0;
         // The four legs at once, lane by lane (SIMD).
         let mut x = [0.0; 4];
         let mut z = [0.0; 4];
@@ -302,7 +319,7 @@ impl ActionMapper {
             out.motors[i] = m;
             out.clipped += n;
         }
-        Ok(out)
+        Ok(())
     }
 
     /// Joint targets that put every foot at its motion centre (the standing pose).
