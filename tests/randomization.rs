@@ -3,6 +3,7 @@
 //! reproducible and resumable as plain training.
 #![cfg(feature = "rapier")]
 
+use rat_locomotion::core::engine::{EngineId, FromFn};
 use rat_locomotion::core::randomization::{DomainRandomization, Range};
 use rat_locomotion::core::scene::CompiledScene;
 use rat_locomotion::core::spec::{EnvSpec, Scene};
@@ -46,17 +47,24 @@ type Built = Arc<Mutex<Vec<(f64, f64)>>>;
 
 fn factory(
     built: Built,
-) -> impl Fn(&CompiledScene) -> Result<RapierBackend, rat_locomotion::core::error::BackendError>
-+ Send
-+ Sync
-+ 'static {
-    move |scene: &CompiledScene| {
-        built.lock().unwrap().push((
-            scene.robot().total_mass_kg(),
-            scene.robot().legs.front.kp_nm_per_rad,
-        ));
-        RapierBackend::new(scene)
-    }
+) -> Arc<
+    FromFn<
+        impl Fn(&CompiledScene) -> Result<RapierBackend, rat_locomotion::core::error::BackendError>
+        + Send
+        + Sync
+        + 'static,
+    >,
+> {
+    Arc::new(FromFn::new(
+        EngineId::Rapier,
+        move |scene: &CompiledScene| {
+            built.lock().unwrap().push((
+                scene.robot().total_mass_kg(),
+                scene.robot().legs.front.kp_nm_per_rad,
+            ));
+            RapierBackend::new(scene)
+        },
+    ))
 }
 
 fn timeless(c: Checkpoint) -> Checkpoint {

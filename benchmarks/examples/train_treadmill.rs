@@ -9,12 +9,14 @@
 //! `--load L` adds about the work of a physics engine per physics step to the treadmill (see
 //! `rat_policies::testing`); 0 is the bare treadmill.
 use rat_bench::train::{TrainOptions, train};
+use rat_core::engine::{EngineId, FromFn};
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_policies::testing::{Treadmill, TreadmillParams};
 use rat_policies::{PpoConfig, TrainSetup};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -67,7 +69,10 @@ fn main() -> ExitCode {
     };
     match train(
         setup,
-        move |_: &CompiledScene| Ok(Treadmill::new(params)),
+        Arc::new(FromFn::new(
+            EngineId::Custom("treadmill"),
+            move |_: &CompiledScene| Ok(Treadmill::new(params)),
+        )),
         &opts,
     ) {
         Ok(summary) => {

@@ -141,11 +141,11 @@ macro_rules! with_backend {
     }};
 }
 
-/// Evaluates `$body` with `$factory` bound to a factory closure of the backend `$kind`,
-/// `move |scene: &CompiledScene| -> Result<Backend, BackendError>`, for code that builds one
-/// backend per worker thread (training). Like [`with_backend!`], the body is generic code and must
-/// be a `Result<_, BenchError>`; a backend that is not compiled in gives
-/// [`BenchError::NotCompiled`].
+/// Evaluates `$body` with `$factory` bound to the engine of the backend `$kind`
+/// (`Arc<RapierEngine>`, `Arc<MujocoEngine>` or `Arc<PyBulletEngine>`, in-process PyBullet), for
+/// code that compiles a scene once and makes one backend per worker thread (training). Like
+/// [`with_backend!`], the body is generic code and must be a `Result<_, BenchError>`; a backend
+/// that is not compiled in gives [`BenchError::NotCompiled`].
 ///
 /// [`BenchError::NotCompiled`]: crate::BenchError::NotCompiled
 #[macro_export]
@@ -155,26 +155,17 @@ macro_rules! with_backend_factory {
         let out: Result<_, $crate::BenchError> = match $kind {
             #[cfg(feature = "rapier")]
             $crate::BackendKind::Rapier => {
-                let $factory = |scene: &rat_core::scene::CompiledScene| {
-                    rat_rapier::RapierBackend::new(scene)
-                        .map_err(rat_core::error::BackendError::from)
-                };
+                let $factory = std::sync::Arc::new(rat_rapier::RapierEngine::default());
                 $body
             }
             #[cfg(feature = "mujoco")]
             $crate::BackendKind::Mujoco => {
-                let $factory = |scene: &rat_core::scene::CompiledScene| {
-                    rat_mujoco::MujocoBackend::new(scene)
-                        .map_err(rat_core::error::BackendError::from)
-                };
+                let $factory = std::sync::Arc::new(rat_mujoco::MujocoEngine);
                 $body
             }
             #[cfg(feature = "pybullet")]
             $crate::BackendKind::Pybullet => {
-                let $factory = |scene: &rat_core::scene::CompiledScene| {
-                    rat_pybullet::PyBulletBackend::new(scene)
-                        .map_err(rat_core::error::BackendError::from)
-                };
+                let $factory = std::sync::Arc::new(rat_pybullet::PyBulletEngine::default());
                 $body
             }
             #[allow(unreachable_patterns)]

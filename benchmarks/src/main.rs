@@ -682,7 +682,15 @@ fn run(cli: Cli) -> Result<(), BenchError> {
         #[cfg(feature = "mujoco")]
         Command::ExportModels { dir } => {
             let dir = dir.unwrap_or_else(rat_mujoco::export::default_dir);
-            for path in rat_mujoco::export::write_shipped(&dir)? {
+            let written = rat_mujoco::export::write_shipped(&dir).map_err(|e| match e {
+                rat_mujoco::export::ExportError::Spec(e) => BenchError::Spec(e),
+                rat_mujoco::export::ExportError::Model(e) => BenchError::Backend(e),
+                rat_mujoco::export::ExportError::Io { path, source } => BenchError::Io {
+                    path: path.display().to_string(),
+                    source,
+                },
+            })?;
+            for path in written {
                 println!("{}", path.display());
             }
         }

@@ -18,13 +18,13 @@ use crate::error::BenchError;
 use crate::plot::write_curve_svg;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rat_core::backend::PhysicsBackend;
-use rat_core::error::BackendError;
-use rat_core::scene::CompiledScene;
+use rat_core::engine::Engine;
 use rat_policies::checkpoint::{Checkpoint, atomic_write};
 use rat_policies::error::CheckpointError;
 use rat_policies::trainer::{ProgressRow, TrainSetup, Trainer};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// How to run a training session.
@@ -178,22 +178,18 @@ fn write_outputs<B: PhysicsBackend + 'static>(
     write_curve_svg(&files.curve_svg, trainer.history(), &title)
 }
 
-/// Runs (or resumes) training of `setup` with backends from `factory` as `opts` says.
+/// Runs (or resumes) training of `setup` on `engine` as `opts` says.
 ///
 /// # Errors
 /// [`BenchError::RunExists`] when `opts.out` already holds a checkpoint and `resume` is off,
 /// [`BenchError::NothingToResume`] when it holds none and `resume` is on,
 /// [`BenchError::Checkpoint`] for a corrupt or mismatched checkpoint, [`BenchError::Train`] when
 /// training fails, [`BenchError::Io`] / [`BenchError::Plot`] when the outputs cannot be written.
-pub fn train<B, F>(
+pub fn train<E: Engine>(
     setup: TrainSetup,
-    factory: F,
+    engine: Arc<E>,
     opts: &TrainOptions,
-) -> Result<TrainSummary, BenchError>
-where
-    B: PhysicsBackend + 'static,
-    F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
-{
+) -> Result<TrainSummary, BenchError> {
     if opts.snapshot_every == Some(0) {
         return Err(BenchError::Argument {
             arg: "--snapshot-every",
@@ -220,7 +216,7 @@ where
             }
             other => other?,
         };
-        Trainer::resume(ck, setup, factory)?
+        Trainer::resume(ck, setup, engine)?
     } else {
         if files.checkpoint.exists() {
             return Err(BenchError::RunExists {
@@ -232,7 +228,7 @@ where
             path: opts.out.display().to_string(),
             source,
         })?;
-        Trainer::new(setup, factory)?
+        Trainer::new(setup, engine)?
     };
     let start = trainer.counters();
     // Wall-clock time of earlier sessions (the trainer started its clock just now).

@@ -4,6 +4,7 @@
 use rat_bench::BenchError;
 use rat_bench::run::rollout_report;
 use rat_bench::train::{TrainOptions, TrainSummary, train};
+use rat_core::engine::{EngineId, FromFn};
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{ActionSpace, EnvSpec, Scene};
 use rat_policies::checkpoint::{Checkpoint, PolicyFile};
@@ -13,6 +14,7 @@ use rat_policies::trainer::ProgressRow;
 use rat_policies::{PpoConfig, TrainSetup};
 use std::path::Path;
 use std::process::Command;
+use std::sync::Arc;
 
 fn setup(seed: u64, envs: usize) -> TrainSetup {
     // SB3's defaults (network output 0 at the start): the treadmill's mechanics tests were written
@@ -45,7 +47,11 @@ fn opts(out: &Path, rl_steps: u64) -> TrainOptions {
 }
 
 fn run(s: TrainSetup, o: &TrainOptions) -> Result<TrainSummary, BenchError> {
-    train(s, Treadmill::build, o)
+    train(
+        s,
+        Arc::new(FromFn::new(EngineId::Custom("treadmill"), Treadmill::build)),
+        o,
+    )
 }
 
 /// CSV rows without the wall-clock columns (the only ones allowed to differ between runs).

@@ -1,10 +1,12 @@
 //! Trains PPO on the treadmill test backend and prints one line per update.
 //!
 //! `cargo run --release -p rat-policies --features testing --example train_treadmill -- [rl_steps] [envs] [load] [n_steps]`
+use rat_core::engine::{EngineId, FromFn};
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_policies::testing::{Treadmill, TreadmillParams};
 use rat_policies::{PpoConfig, TrainSetup, Trainer};
+use std::sync::Arc;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -28,7 +30,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         load,
         ..TreadmillParams::default()
     };
-    let mut t = Trainer::new(setup, move |_: &CompiledScene| Ok(Treadmill::new(params)))?;
+    let mut t = Trainer::new(
+        setup,
+        Arc::new(FromFn::new(
+            EngineId::Custom("treadmill"),
+            move |_: &CompiledScene| Ok(Treadmill::new(params)),
+        )),
+    )?;
     while t.counters().rl_steps < rl_steps {
         let r = t.iterate()?.clone();
         println!(

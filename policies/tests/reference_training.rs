@@ -18,6 +18,7 @@
 //! Like every determinism guarantee of the crate, the reference holds on the machine and build it
 //! was made on (`matrixmultiply` picks its SIMD kernel from the CPU).
 
+use rat_core::engine::{EngineId, FromFn};
 use rat_core::randomization::{DomainRandomization, Range};
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{ActionSpace, EnvSpec, Scene};
@@ -25,6 +26,7 @@ use rat_policies::testing::{Treadmill, TreadmillParams};
 use rat_policies::{PpoConfig, TrainSetup, Trainer};
 use serde_json::{Value, json};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 fn reference_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/reference-training.json")
@@ -99,7 +101,14 @@ fn joint() -> (TrainSetup, TreadmillParams) {
 
 /// Trains `updates` updates and records every number the reference compares.
 fn record(setup: TrainSetup, params: TreadmillParams, updates: usize) -> Value {
-    let mut t = Trainer::new(setup, move |_: &CompiledScene| Ok(Treadmill::new(params))).unwrap();
+    let mut t = Trainer::new(
+        setup,
+        Arc::new(FromFn::new(
+            EngineId::Custom("treadmill"),
+            move |_: &CompiledScene| Ok(Treadmill::new(params)),
+        )),
+    )
+    .unwrap();
     for _ in 0..updates {
         t.iterate().unwrap();
     }

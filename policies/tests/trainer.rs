@@ -2,6 +2,7 @@
 //! resume, and the typed errors of bad setups, bad files and failing backends.
 
 use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
+use rat_core::engine::{EngineId, FromFn};
 use rat_core::env::Env;
 use rat_core::error::{BackendError, EnvError};
 use rat_core::leg::NUM_JOINTS;
@@ -14,6 +15,11 @@ use rat_policies::testing::{Treadmill, TreadmillParams};
 use rat_policies::{GaussianMlp, PpoConfig, TrainSetup, Trainer};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+
+/// A closure that makes backends, as the trainer's engine.
+fn fx<F>(build: F) -> Arc<FromFn<F>> {
+    Arc::new(FromFn::new(EngineId::Custom("treadmill"), build))
+}
 
 fn small_config(n_steps: usize) -> PpoConfig {
     let mut c = PpoConfig::sb3();
@@ -48,7 +54,7 @@ fn timeless(c: Checkpoint) -> Checkpoint {
 }
 
 fn train(s: TrainSetup, updates: usize) -> Trainer<Treadmill> {
-    let mut t = Trainer::new(s, Treadmill::build).unwrap();
+    let mut t = Trainer::new(s, fx(Treadmill::build)).unwrap();
     for _ in 0..updates {
         t.iterate().unwrap();
     }
@@ -72,7 +78,7 @@ fn ppo_learns_to_walk_faster_on_the_treadmill() {
     c.learning_rate = 1e-3;
     let mut spec = EnvSpec::shipped();
     spec.episode.settle_steps = 50;
-    let mut t = Trainer::new(setup(3, 2, c, spec.clone()), Treadmill::build).unwrap();
+    let mut t = Trainer::new(setup(3, 2, c, spec.clone()), fx(Treadmill::build)).unwrap();
     let initial_deterministic = deterministic_return(t.policy(), &spec);
     let mut first = None;
     while t.counters().rl_steps < 30_720 {
@@ -164,7 +170,7 @@ fn a_resumed_run_is_bit_identical_to_an_uninterrupted_one() {
         loaded.envs.iter().any(|e| e.episode_length > 0),
         "an episode is in progress"
     );
-    let mut resumed = Trainer::resume(loaded, s, Treadmill::build).unwrap();
+    let mut resumed = Trainer::resume(loaded, s, fx(Treadmill::build)).unwrap();
     for _ in 0..3 {
         resumed.iterate().unwrap();
     }
@@ -234,7 +240,7 @@ fn mismatched_resumes_are_typed_errors() {
                 seed: 2,
                 ..s.clone()
             },
-            Treadmill::build
+            fx(Treadmill::build)
         )),
         "seed"
     );
@@ -245,7 +251,7 @@ fn mismatched_resumes_are_typed_errors() {
                 num_envs: 1,
                 ..s.clone()
             },
-            Treadmill::build
+            fx(Treadmill::build)
         )),
         "num_envs"
     );
@@ -258,7 +264,7 @@ fn mismatched_resumes_are_typed_errors() {
                 config: c,
                 ..s.clone()
             },
-            Treadmill::build
+            fx(Treadmill::build)
         )),
         "config.network.policy_hidden"
     );
@@ -271,7 +277,7 @@ fn mismatched_resumes_are_typed_errors() {
                 config: c,
                 ..s.clone()
             },
-            Treadmill::build
+            fx(Treadmill::build)
         )),
         "config.n_epochs"
     );
@@ -282,7 +288,7 @@ fn mismatched_resumes_are_typed_errors() {
                 env_spec: short_spec(ActionSpace::Joint, 30),
                 ..s.clone()
             },
-            Treadmill::build
+            fx(Treadmill::build)
         )),
         "action_space"
     );
@@ -293,7 +299,7 @@ fn mismatched_resumes_are_typed_errors() {
                 env_spec: short_spec(ActionSpace::Hierarchical, 31),
                 ..s.clone()
             },
-            Treadmill::build
+            fx(Treadmill::build)
         )),
         "env_spec.episode.max_rl_steps"
     );
@@ -304,14 +310,16 @@ fn mismatched_resumes_are_typed_errors() {
                 scene: Scene::shipped("planks").unwrap(),
                 ..s.clone()
             },
-            Treadmill::build
+            fx(Treadmill::build)
         )),
         "terrain"
     );
     assert_eq!(
-        field(Trainer::resume(ck, s, |_: &CompiledScene| Ok(Renamed(
-            Treadmill::new(TreadmillParams::default())
-        )))),
+        field(Trainer::resume(
+            ck,
+            s,
+            fx(|_: &CompiledScene| Ok(Renamed(Treadmill::new(TreadmillParams::default()))))
+        )),
         "backend"
     );
 }
@@ -375,7 +383,7 @@ fn a_tampered_episode_fails_to_replay() {
     );
     let mut ck = train(s.clone(), 1).checkpoint();
     ck.envs[0].observation[6] += 1e-12;
-    match Trainer::resume(ck, s, Treadmill::build) {
+    match Trainer::resume(ck, s, fx(Treadmill::build)) {
         Err(TrainError::ReplayMismatch {
             env: 0, steps: 20, ..
         }) => {}
@@ -394,13 +402,13 @@ fn failing_backends_are_typed_errors() {
     );
     let r = Trainer::new(
         s.clone(),
-        |_: &CompiledScene| -> Result<Treadmill, BackendError> {
+        fx(|_: &CompiledScene| -> Result<Treadmill, BackendError> {
             Err(BackendError::MissingDependency {
                 backend: "x".into(),
                 what: "libx".into(),
                 install: "apt-get install libx".into(),
             })
-        },
+        }),
     );
     assert!(matches!(
         r,
@@ -412,15 +420,18 @@ fn failing_backends_are_typed_errors() {
     // Environment 1's engine fails after 1000 physics steps.
     let built = Arc::new(AtomicU64::new(0));
     let b2 = built.clone();
-    let mut t = Trainer::new(s.clone(), move |_: &CompiledScene| {
-        let k = b2.fetch_add(1, Ordering::SeqCst);
-        Ok(Failing {
-            inner: Treadmill::new(TreadmillParams::default()),
-            fail_after: if k == 1 { 1000 } else { u64::MAX },
-            steps: 0,
-            panic: false,
-        })
-    })
+    let mut t = Trainer::new(
+        s.clone(),
+        fx(move |_: &CompiledScene| {
+            let k = b2.fetch_add(1, Ordering::SeqCst);
+            Ok(Failing {
+                inner: Treadmill::new(TreadmillParams::default()),
+                fail_after: if k == 1 { 1000 } else { u64::MAX },
+                steps: 0,
+                panic: false,
+            })
+        }),
+    )
     .unwrap();
     match t.iterate() {
         Err(TrainError::Env {
@@ -430,14 +441,17 @@ fn failing_backends_are_typed_errors() {
         other => panic!("{other:?}"),
     }
     // A worker that panics is reported, not propagated.
-    let mut t = Trainer::new(s, |_: &CompiledScene| {
-        Ok(Failing {
-            inner: Treadmill::new(TreadmillParams::default()),
-            fail_after: 500,
-            steps: 0,
-            panic: true,
-        })
-    })
+    let mut t = Trainer::new(
+        s,
+        fx(|_: &CompiledScene| {
+            Ok(Failing {
+                inner: Treadmill::new(TreadmillParams::default()),
+                fail_after: 500,
+                steps: 0,
+                panic: true,
+            })
+        }),
+    )
     .unwrap();
     match t.iterate() {
         Err(TrainError::WorkerDied { env: 0, message }) => {
@@ -547,7 +561,7 @@ fn reward_scaling_changes_the_buffer_not_the_reported_returns_and_resumes_bit_id
     let mut resumed = Trainer::resume(
         Checkpoint::load(&path).unwrap(),
         s.clone(),
-        Treadmill::build,
+        fx(Treadmill::build),
     )
     .unwrap();
     for _ in 0..2 {

@@ -171,9 +171,9 @@ pub trait Engine: Send + Sync + 'static {
     /// Compiles a scene into the engine's model.
     ///
     /// # Errors
-    /// [`BackendError::Build`] when the engine rejects the model,
-    /// [`BackendError::MissingDependency`] / [`BackendError::VersionMismatch`] when the engine's
-    /// library is absent or the wrong version.
+    /// [`BackendError::Build`] when the engine rejects the model, [`BackendError::Invalid`] for
+    /// an engine setting out of its range, [`BackendError::MissingDependency`] /
+    /// [`BackendError::VersionMismatch`] when the engine's library is absent or the wrong version.
     fn compile(&self, scene: &CompiledScene) -> Result<Self::Model, BackendError>;
 
     /// Makes one simulation of a compiled model (`scene` is the one `model` was compiled from).
@@ -439,6 +439,107 @@ impl<E: Engine> DynCompiled for Compiled<E> {
     }
 }
 
+/// A run-time engine (a [`Registry`]'s [`DynEngine`]) as an [`Engine`] whose backends are
+/// [`DynBackend`]s, for code generic over `E: Engine` (the trainer, for one): its model is the
+/// engine's [`DynCompiled`], `recompile` is [`DynCompiled::randomized`].
+#[derive(Clone)]
+pub struct AnyEngine(pub Arc<dyn DynEngine>);
+
+impl Engine for AnyEngine {
+    type Backend = DynBackend;
+    type Model = Arc<dyn DynCompiled>;
+
+    fn id(&self) -> EngineId {
+        self.0.id()
+    }
+
+    fn compile(&self, scene: &CompiledScene) -> Result<Arc<dyn DynCompiled>, BackendError> {
+        self.0.compile(scene)
+    }
+
+    fn instantiate(
+        &self,
+        _scene: &CompiledScene,
+        model: &Arc<Arc<dyn DynCompiled>>,
+    ) -> Result<DynBackend, BackendError> {
+        model.backend()
+    }
+
+    fn recompile(
+        &self,
+        base: &Arc<Arc<dyn DynCompiled>>,
+        scene: &CompiledScene,
+    ) -> Result<Arc<dyn DynCompiled>, BackendError> {
+        base.randomized(scene)
+    }
+}
+
+/// An [`Engine`] made of a closure `Fn(&CompiledScene) -> Result<B, BackendError>`, for tests,
+/// mocks and backends without a compile step: [`compile`](Engine::compile) does nothing and every
+/// [`instantiate`](Engine::instantiate) calls the closure with the scene (a randomisation sample's
+/// scene included), so the closure sees every backend that is made.
+///
+/// ```
+/// use rat_core::engine::{Compiled, EngineId, FromFn};
+/// use rat_core::scene::CompiledScene;
+/// # use rat_core::backend::*; use rat_core::error::BackendError; use rat_core::leg::NUM_JOINTS;
+/// # struct Still;
+/// # impl PhysicsBackend for Still {
+/// #   type Snapshot = ();
+/// #   fn name(&self) -> &'static str { "still" }
+/// #   fn reset(&mut self, _: &InitialState) -> Result<(), BackendError> { Ok(()) }
+/// #   fn set_joint_targets(&mut self, _: &[f64; NUM_JOINTS]) {}
+/// #   fn step(&mut self) -> Result<(), BackendError> { Ok(()) }
+/// #   fn sensors(&mut self) -> Result<SensorFrame, BackendError> { Ok(SensorFrame::default()) }
+/// #   fn snapshot(&mut self) -> Result<(), BackendError> { Ok(()) }
+/// #   fn restore(&mut self, _: &()) -> Result<(), BackendError> { Ok(()) }
+/// # }
+/// use std::sync::Arc;
+/// let engine = FromFn::new(EngineId::Custom("still"), |_: &CompiledScene| Ok(Still));
+/// let scene = CompiledScene::shipped("flat").unwrap();
+/// let compiled = Compiled::new(Arc::new(engine), &scene).unwrap();
+/// assert_eq!(compiled.backend().unwrap().name(), "still");
+/// ```
+#[derive(Clone)]
+pub struct FromFn<F> {
+    id: EngineId,
+    build: F,
+}
+
+impl<F> FromFn<F> {
+    /// The engine `id` whose simulations `build` makes.
+    pub fn new(id: EngineId, build: F) -> FromFn<F> {
+        FromFn { id, build }
+    }
+}
+
+impl<F> fmt::Debug for FromFn<F> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "FromFn({})", self.id)
+    }
+}
+
+impl<B, F> Engine for FromFn<F>
+where
+    B: PhysicsBackend + 'static,
+    F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
+{
+    type Backend = B;
+    type Model = ();
+
+    fn id(&self) -> EngineId {
+        self.id
+    }
+
+    fn compile(&self, _scene: &CompiledScene) -> Result<(), BackendError> {
+        Ok(())
+    }
+
+    fn instantiate(&self, scene: &CompiledScene, _model: &Arc<()>) -> Result<B, BackendError> {
+        (self.build)(scene)
+    }
+}
+
 /// One engine of a [`Registry`]: compiled into this build, or known but left out (with the cargo
 /// feature that would include it).
 #[derive(Clone)]
@@ -682,6 +783,36 @@ mod tests {
             Err(RegistryError::Repeated { .. })
         ));
         assert!(matches!(r.parse_list(" , "), Err(RegistryError::Empty)));
+    }
+
+    #[test]
+    fn closures_and_run_time_engines_are_engines() {
+        let scene = CompiledScene::shipped("flat").unwrap();
+        let seen = Arc::new(Mutex::new(vec![]));
+        let log = seen.clone();
+        let engine = FromFn::new(EngineId::Custom("glide"), move |s: &CompiledScene| {
+            log.lock().unwrap().push(s.robot().servo.torque_limit_nm);
+            Ok(Glide::new(s.timestep_s(), 0.1))
+        });
+        let compiled = Compiled::new(Arc::new(engine), &scene).unwrap();
+        assert!(seen.lock().unwrap().is_empty(), "compiling builds nothing");
+        compiled.backend().unwrap();
+        let mut robot = scene.robot().clone();
+        robot.servo.torque_limit_nm *= 0.5;
+        let sample = scene.with_robot(robot).unwrap();
+        compiled.randomized(&sample).unwrap().backend().unwrap();
+        let limit = scene.robot().servo.torque_limit_nm;
+        assert_eq!(*seen.lock().unwrap(), vec![limit, 0.5 * limit]);
+
+        let any = Compiled::new(Arc::new(AnyEngine(Arc::new(Ice))), &scene).unwrap();
+        assert_eq!(DynCompiled::id(&any), EngineId::Custom("ice"));
+        let mut a = any.env().unwrap();
+        let mut b = Compiled::new(Arc::new(Ice), &scene).unwrap().env().unwrap();
+        a.reset(1).unwrap();
+        b.reset(1).unwrap();
+        let (x, y) = (a.step(&[1.0; 4]).unwrap(), b.step(&[1.0; 4]).unwrap());
+        assert_eq!(x.observation, y.observation);
+        assert_eq!(any.randomized(&sample).unwrap().scene(), &sample);
     }
 
     #[test]

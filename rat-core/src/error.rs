@@ -196,13 +196,27 @@ pub enum BackendError {
         /// The command that installs the right version.
         install: String,
     },
-    /// The specs could not be compiled into the engine's model.
+    /// The engine refused the compiled scene (a model its own compiler rejects, a loader that
+    /// fails). Specs never get here: they are validated when the
+    /// [`CompiledScene`](crate::scene::CompiledScene) is built, with [`SpecError`].
     #[error("{backend}: cannot build the model: {message}")]
     Build {
         /// Backend name.
         backend: String,
         /// The engine's or compiler's message.
         message: String,
+    },
+    /// A setting or option of the backend itself (not of the specs) lies outside its range.
+    #[error("{backend}: invalid setting `{field}` = {value}: {reason}")]
+    Invalid {
+        /// Backend name.
+        backend: String,
+        /// Dotted name of the setting (e.g. `"divergence.max_penetration_m"`).
+        field: String,
+        /// The rejected value, printed.
+        value: String,
+        /// The allowed range (e.g. `"must be at least 1"`).
+        reason: String,
     },
     /// The engine failed in a way that is not a divergence.
     #[error("{backend}: engine error: {message}")]
@@ -220,6 +234,23 @@ pub enum BackendError {
         /// What failed.
         message: String,
     },
+}
+
+impl BackendError {
+    /// A [`BackendError::Invalid`] for the setting `field` of `backend`.
+    pub fn invalid(
+        backend: &str,
+        field: impl Into<String>,
+        value: impl std::fmt::Display,
+        reason: impl Into<String>,
+    ) -> BackendError {
+        BackendError::Invalid {
+            backend: backend.to_string(),
+            field: field.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
 }
 
 /// Errors of the [`Env`](crate::env::Env) loop.

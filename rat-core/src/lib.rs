@@ -44,7 +44,9 @@ pub mod testing;
 pub mod timing;
 
 pub use backend::{InitialState, PhysicsBackend, SensorFrame};
-pub use engine::{Compiled, DynBackend, DynCompiled, DynEngine, Engine, EngineId, Registry};
+pub use engine::{
+    AnyEngine, Compiled, DynBackend, DynCompiled, DynEngine, Engine, EngineId, FromFn, Registry,
+};
 pub use env::{Env, Observation, StepInfo, StepResult};
 pub use error::{BackendError, EnvError, KinematicsError, SpecError};
 pub use leg::{Leg, LegKind};

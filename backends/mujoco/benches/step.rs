@@ -1,4 +1,6 @@
-//! One physics step (`mj_step` plus the divergence checks) per shipped terrain, the robot trotting.
+//! One physics step (`mj_step` plus the divergence checks) per shipped terrain, the robot trotting;
+//! compiling a scene (MJCF text and MuJoCo's compiler) against instantiating a simulation of it
+//! (one `mjData`).
 use criterion::{Criterion, criterion_group, criterion_main};
 use rat_core::PhysicsBackend;
 use rat_core::env::Env;
@@ -92,5 +94,40 @@ fn overhead(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, step, overhead);
+/// Compiling a scene into the engine's model against instantiating a simulation of it, and the
+/// model of a domain-randomisation sample from the base model (`Engine::recompile`) against
+/// compiling the sample.
+fn engine(c: &mut Criterion) {
+    use rat_core::engine::Engine;
+    use rat_core::randomization::{DomainRandomization, Range};
+    use std::sync::Arc;
+    let engine = rat_mujoco::MujocoEngine;
+    let scene = CompiledScene::shipped("planks").expect("shipped terrain");
+    let model = Arc::new(engine.compile(&scene).expect("compile"));
+    let dr = DomainRandomization {
+        mass_scale: Range::new(0.85, 1.15),
+        friction_scale: Range::new(0.6, 1.3),
+        kp_scale: Range::new(0.7, 1.3),
+        torque_limit_scale: Range::new(0.8, 1.2),
+        ..DomainRandomization::default()
+    };
+    let (sample, _) = dr
+        .sample(scene.scene(), scene.env().episode.imu, 1)
+        .expect("sample");
+    let sample = CompiledScene::new(sample, scene.env().clone()).expect("sample scene");
+    let mut group = c.benchmark_group("engine_planks");
+    group.sample_size(50);
+    group.bench_function("compile", |bench| {
+        bench.iter(|| black_box(engine.compile(&scene).expect("compile")))
+    });
+    group.bench_function("instantiate", |bench| {
+        bench.iter(|| black_box(engine.instantiate(&scene, &model).expect("instantiate")))
+    });
+    group.bench_function("recompile_sample", |bench| {
+        bench.iter(|| black_box(engine.recompile(&model, &sample).expect("recompile")))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, step, overhead, engine);
 criterion_main!(benches);

@@ -187,7 +187,7 @@ impl MujocoBackend {
             return Err(self.warning_divergence());
         }
         let t = self.data.time();
-        let dt = self.model.timestep();
+        let dt = self.model.dt();
         if t < self.time + 0.5 * dt {
             let err = diverged(
                 t,

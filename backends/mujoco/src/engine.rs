@@ -1,5 +1,18 @@
 //! MuJoCo as an [`Engine`]: a scene compiles into one shared [`MujocoModel`]; each simulation is
 //! one `mjData` of it.
+//!
+//! # Domain randomisation compiles the sample
+//! [`Engine::recompile`] keeps its default, a full compile of the sampled scene: patching a copy of
+//! the base `mjModel` is not bit-identical to compiling the sample. Measured (flat, three samples
+//! of `models/randomization.toml`): writing `body_mass`, `body_ipos`, `body_inertia` and
+//! `body_iquat` (from `mju_eig3` of the full inertia), `geom_friction`, the actuators' `gainprm`,
+//! `biasprm` and `forcerange`, then `mj_setConst` and the two statistics it leaves alone
+//! (`stat.meanmass`, `stat.meaninertia`, which then match exactly) leaves 30 numbers (95 of 36355
+//! bytes of the model buffer) different: MuJoCo's compiler turns `fullinertia` into `body_iquat`
+//! differently from `mju_eig3` (up to 6.7e-16 on one thigh's quaternion; the eigenvalues match),
+//! which moves `dof_M0`, `body_invweight0` and `dof_invweight0` by about 4e-15 (relative). The
+//! trot's sensor frames then differ from the first physics step (200 steps: joint angles by up to
+//! 2.2e-13 rad, the IMU position by 3e-15 m). A compile costs about a millisecond per episode.
 
 use crate::{MujocoBackend, MujocoModel};
 use rat_core::engine::{Engine, EngineId};

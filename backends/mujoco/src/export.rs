@@ -7,10 +7,31 @@
 //! generate ([`drifted`]).
 
 use crate::mjcf;
-use rat_core::error::BackendError;
+use rat_core::error::{BackendError, SpecError};
 use rat_core::scene::CompiledScene;
 use rat_core::spec::TerrainSpec;
 use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Why the shipped models could not be generated or written.
+#[derive(Debug, Error)]
+pub enum ExportError {
+    /// A shipped spec does not load or validate.
+    #[error(transparent)]
+    Spec(#[from] SpecError),
+    /// A scene does not compile to MJCF.
+    #[error(transparent)]
+    Model(#[from] BackendError),
+    /// A file or directory cannot be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+}
 
 /// The directory of the generated files relative to the workspace root.
 pub const GENERATED_DIR: &str = "models/generated/mujoco";
@@ -29,15 +50,13 @@ pub fn default_dir() -> PathBuf {
 /// `(file name, MJCF text)` for the shipped robot on every shipped terrain.
 ///
 /// # Errors
-/// As [`mjcf`](crate::mjcf()).
-pub fn shipped_models() -> Result<Vec<(String, String)>, BackendError> {
+/// [`ExportError::Spec`] when a shipped spec does not load, [`ExportError::Model`] as
+/// [`mjcf`](crate::mjcf()).
+pub fn shipped_models() -> Result<Vec<(String, String)>, ExportError> {
     TerrainSpec::NAMES
         .iter()
         .map(|t| {
-            let scene = CompiledScene::shipped(t).map_err(|e| BackendError::Build {
-                backend: crate::NAME.into(),
-                message: e.to_string(),
-            })?;
+            let scene = CompiledScene::shipped(t)?;
             Ok((format!("{t}.xml"), mjcf(&scene)?))
         })
         .collect()
@@ -46,11 +65,11 @@ pub fn shipped_models() -> Result<Vec<(String, String)>, BackendError> {
 /// Writes every shipped model into `dir` (created if needed) and returns the paths written.
 ///
 /// # Errors
-/// [`BackendError::Build`] when a model does not compile or a file cannot be written.
-pub fn write_shipped(dir: &Path) -> Result<Vec<PathBuf>, BackendError> {
-    let io = |p: &Path, e: std::io::Error| BackendError::Build {
-        backend: crate::NAME.into(),
-        message: format!("{}: {e}", p.display()),
+/// As [`shipped_models`]; [`ExportError::Io`] when a file cannot be written.
+pub fn write_shipped(dir: &Path) -> Result<Vec<PathBuf>, ExportError> {
+    let io = |p: &Path, source: std::io::Error| ExportError::Io {
+        path: p.to_path_buf(),
+        source,
     };
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
     let mut written = vec![];
@@ -66,7 +85,7 @@ pub fn write_shipped(dir: &Path) -> Result<Vec<PathBuf>, BackendError> {
 ///
 /// # Errors
 /// As [`shipped_models`].
-pub fn drifted(dir: &Path) -> Result<Vec<String>, BackendError> {
+pub fn drifted(dir: &Path) -> Result<Vec<String>, ExportError> {
     Ok(shipped_models()?
         .into_iter()
         .filter(|(name, xml)| {

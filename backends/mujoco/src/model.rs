@@ -57,21 +57,22 @@ pub(crate) struct Layout {
 pub struct MujocoModel {
     mj: Arc<MjModel>,
     layout: Layout,
-    robot: RobotModel,
+    scene: CompiledScene,
     xml: String,
     fingerprint: u64,
-    timestep: f64,
+    /// Physics timestep (s): the scene's (the MJCF's `<option timestep>` is written from it).
+    dt: f64,
 }
 
 impl std::fmt::Debug for MujocoModel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let m = self.mj.ffi();
         f.debug_struct("MujocoModel")
-            .field("robot", &self.robot.name)
+            .field("robot", &self.scene.model().name)
             .field("nbody", &m.nbody)
             .field("ngeom", &m.ngeom)
             .field("nu", &m.nu)
-            .field("timestep", &self.timestep)
+            .field("timestep", &self.dt)
             .field("fingerprint", &format_args!("{:016x}", self.fingerprint))
             .finish_non_exhaustive()
     }
@@ -105,26 +106,21 @@ impl MujocoModel {
     /// MuJoCo's message).
     pub fn new(scene: &CompiledScene) -> Result<MujocoModel, BackendError> {
         let xml = mjcf(scene)?;
-        Self::from_xml(xml, scene.model().clone())
-    }
-
-    fn from_xml(xml: String, robot: RobotModel) -> Result<MujocoModel, BackendError> {
         crate::check_runtime()?;
         guard::install();
         let mj = MjModel::from_xml_string(&xml)
             .map_err(|e| build_err(format!("MuJoCo rejected the model: {e}")))?;
         guard::clear_warnings();
-        let layout = Self::resolve(&mj, &robot)?;
+        let layout = Self::resolve(&mj, scene.model())?;
         let mut h = std::collections::hash_map::DefaultHasher::new();
         xml.hash(&mut h);
-        let timestep = mj.opt().timestep;
         Ok(MujocoModel {
             mj: Arc::new(mj),
             layout,
-            robot,
+            scene: scene.clone(),
             xml,
             fingerprint: h.finish(),
-            timestep,
+            dt: scene.timestep_s(),
         })
     }
 
@@ -179,17 +175,17 @@ impl MujocoModel {
 
     /// The robot as rat-core compiled it: what the MJCF was generated from.
     pub fn robot(&self) -> &RobotModel {
-        &self.robot
+        self.scene.model()
+    }
+
+    /// The scene this model was compiled from.
+    pub fn scene(&self) -> &CompiledScene {
+        &self.scene
     }
 
     /// The MJCF text MuJoCo loaded.
     pub fn xml(&self) -> &str {
         &self.xml
-    }
-
-    /// Physics timestep (s).
-    pub fn timestep(&self) -> f64 {
-        self.timestep
     }
 
     /// A hash of the MJCF text: snapshots only restore into backends of the same model text.
@@ -199,5 +195,10 @@ impl MujocoModel {
 
     pub(crate) fn layout(&self) -> &Layout {
         &self.layout
+    }
+
+    /// Physics timestep (s), the scene's.
+    pub(crate) fn dt(&self) -> f64 {
+        self.dt
     }
 }

@@ -1,7 +1,8 @@
 //! Criterion benches: one physics step of the backend per terrain (servo command, `stepSimulation`,
 //! joint/base/contact read-back), the bare `stepSimulation` through pyo3, and the same work as
 //! pure Python loops in the same interpreter, which is what the Rust-to-Python layer is measured
-//! against.
+//! against; compiling a scene (URDF text, terrain primitives, friction values: Rust only) against
+//! instantiating a simulation of it (a pybullet client built from the model, in this process).
 //!
 //! Every batch starts from the same settled standing state (a snapshot), and times are the
 //! thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`, Python's `time.thread_time`): on a shared machine
@@ -82,7 +83,7 @@ fn python_loop(env: &Env<PyBulletBackend>, n: u64, full: bool) -> Duration {
             .unwrap();
         let f = g.get_item("pure_python_loop").unwrap().unwrap();
         let joints = b.joint_indices().to_vec();
-        let dt = b.timestep();
+        let dt = b.model().timestep_s;
         let (pg, vg): (Vec<f64>, Vec<f64>) =
             b.servos().iter().map(|s| s.implicit_gains(dt)).unzip();
         let targets = env.initial_state(0).joint_targets.to_vec();
@@ -147,5 +148,41 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+/// Compiling a scene into the engine's model against instantiating a simulation of it, and the
+/// model of a domain-randomisation sample from the base model (`Engine::recompile`) against
+/// compiling the sample.
+fn engine(c: &mut Criterion) {
+    use rat_core::engine::Engine;
+    use rat_core::randomization::{DomainRandomization, Range};
+    use std::hint::black_box;
+    use std::sync::Arc;
+    let engine = rat_pybullet::PyBulletEngine::default();
+    let scene = CompiledScene::shipped("planks").expect("shipped terrain");
+    let model = Arc::new(engine.compile(&scene).expect("compile"));
+    let dr = DomainRandomization {
+        mass_scale: Range::new(0.85, 1.15),
+        friction_scale: Range::new(0.6, 1.3),
+        kp_scale: Range::new(0.7, 1.3),
+        torque_limit_scale: Range::new(0.8, 1.2),
+        ..DomainRandomization::default()
+    };
+    let (sample, _) = dr
+        .sample(scene.scene(), scene.env().episode.imu, 1)
+        .expect("sample");
+    let sample = CompiledScene::new(sample, scene.env().clone()).expect("sample scene");
+    let mut group = c.benchmark_group("engine_planks");
+    group.sample_size(20);
+    group.bench_function("compile", |bench| {
+        bench.iter(|| black_box(engine.compile(&scene).expect("compile")))
+    });
+    group.bench_function("instantiate", |bench| {
+        bench.iter(|| black_box(engine.instantiate(&scene, &model).expect("instantiate")))
+    });
+    group.bench_function("recompile_sample", |bench| {
+        bench.iter(|| black_box(engine.recompile(&model, &sample).expect("recompile")))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench, engine);
 criterion_main!(benches);

@@ -89,7 +89,7 @@ fn python_loop(env: &Env<PyBulletBackend>, n: u64, full: bool) -> Duration {
             .unwrap();
         let f = g.get_item("pure_python_loop").unwrap().unwrap();
         let joints = b.joint_indices().to_vec();
-        let dt = b.timestep();
+        let dt = b.model().timestep_s;
         let (pg, vg): (Vec<f64>, Vec<f64>) =
             b.servos().iter().map(|s| s.implicit_gains(dt)).unzip();
         let targets = env.initial_state(0).joint_targets.to_vec();

@@ -1,6 +1,9 @@
-//! PyBullet as an [`Engine`]: in this process, or one worker process per simulation.
+//! PyBullet as an [`Engine`]: a scene compiles into a [`PyBulletModel`] (URDF text, terrain
+//! primitives, friction values, joint order, servo table), which every simulation builds in its
+//! own pybullet client, in this process or in a worker process that receives the model over its
+//! pipe.
 
-use crate::{PyBulletBackend, PyBulletOptions, PyBulletWorker};
+use crate::{PyBulletBackend, PyBulletModel, PyBulletOptions, PyBulletWorker};
 use rat_core::engine::{DynBackend, Engine, EngineId, erase};
 use rat_core::error::BackendError;
 use rat_core::scene::CompiledScene;
@@ -27,24 +30,35 @@ pub struct PyBulletEngine {
 
 impl Engine for PyBulletEngine {
     type Backend = DynBackend;
-    type Model = ();
+    type Model = PyBulletModel;
 
     fn id(&self) -> EngineId {
         EngineId::Pybullet
     }
 
-    fn compile(&self, _scene: &CompiledScene) -> Result<(), BackendError> {
-        crate::python::ensure().map(|_| ())
+    /// Compiles in Rust (no pybullet call); in this process's placement, also checks that Python
+    /// and pybullet are there.
+    ///
+    /// # Errors
+    /// As [`PyBulletModel::compile`]; [`BackendError::MissingDependency`] /
+    /// [`BackendError::VersionMismatch`] in process without the venv or pybullet 3.2.7.
+    fn compile(&self, scene: &CompiledScene) -> Result<PyBulletModel, BackendError> {
+        if self.placement == Placement::InProcess {
+            crate::python::ensure()?;
+        }
+        PyBulletModel::compile(scene, self.options)
     }
 
+    /// # Errors
+    /// As [`PyBulletBackend::from_model`] and [`PyBulletWorker::from_model`].
     fn instantiate(
         &self,
-        scene: &CompiledScene,
-        _model: &Arc<()>,
+        _scene: &CompiledScene,
+        model: &Arc<PyBulletModel>,
     ) -> Result<DynBackend, BackendError> {
         Ok(match self.placement {
-            Placement::InProcess => erase(PyBulletBackend::with_options(scene, self.options)?),
-            Placement::Worker => erase(PyBulletWorker::with_options(scene, self.options)?),
+            Placement::InProcess => erase(PyBulletBackend::from_model(model.clone())?),
+            Placement::Worker => erase(PyBulletWorker::from_model(model)?),
         })
     }
 }

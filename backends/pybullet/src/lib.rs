@@ -126,6 +126,7 @@ pub mod canonical;
 mod client;
 mod engine;
 pub mod friction;
+mod model;
 pub mod python;
 pub mod servo;
 pub mod stdio;
@@ -136,5 +137,6 @@ pub use backend::{
     ConstraintSolver, ContactCompliance, PyBulletBackend, PyBulletOptions, PyBulletSnapshot,
 };
 pub use engine::{Placement, PyBulletEngine};
+pub use model::{PyBulletModel, RobotLink, TerrainBody, TerrainPrimitive};
 pub use servo::ServoMode;
 pub use worker::{PyBulletWorker, PyBulletWorkerSnapshot};

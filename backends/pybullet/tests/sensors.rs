@@ -12,7 +12,7 @@ fn imu_velocity_and_gyro_match_the_pose_derivatives() {
     let mut env = Env::new(PyBulletBackend::new(&scene).unwrap(), &scene);
     let init = env.initial_state(0);
     let mapper = env.mapper().clone();
-    let dt = env.backend().timestep();
+    let dt = env.scene().timestep_s();
     let b = env.backend_mut();
     b.reset(&init).unwrap();
     let mut prev = b.sensors().unwrap();

@@ -7,7 +7,7 @@ use rat_core::rollout::rollout;
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Friction, Scene};
 use rat_policies::OpenLoopTrot;
-use rat_pybullet::{PyBulletBackend, PyBulletOptions, PyBulletWorker};
+use rat_pybullet::{PyBulletBackend, PyBulletModel, PyBulletOptions, PyBulletWorker};
 use std::path::Path;
 
 rat_core::conformance_tests!(rat_pybullet::PyBulletEngine {
@@ -82,8 +82,19 @@ fn worker_errors_come_back_typed() {
     };
     assert!(matches!(
         PyBulletWorker::with_options(&CompiledScene::shipped("flat").unwrap(), bad),
-        Err(BackendError::Build { .. })
+        Err(BackendError::Invalid { field, .. }) if field == "solver_iterations"
     ));
+    // Compile errors arise in this process; what the worker's pybullet rejects comes back typed.
+    let mut model =
+        PyBulletModel::compile(&CompiledScene::shipped("flat").unwrap(), Default::default())
+            .unwrap();
+    model.joint_names[3] = "no_such_joint".into();
+    match PyBulletWorker::from_model(&model).unwrap_err() {
+        BackendError::Build { message, .. } => {
+            assert!(message.contains("no_such_joint"), "{message}")
+        }
+        e => panic!("{e}"),
+    }
 }
 
 #[test]

@@ -1,5 +1,7 @@
 //! Criterion benches of the Rapier backend: one physics step of the trotting robot on every
-//! terrain, one sensor read, one snapshot and one restore.
+//! terrain, one sensor read, one snapshot and one restore; compiling a scene into a
+//! [`RapierModel`](rat_rapier::RapierModel) against instantiating a simulation of it (a copy of
+//! its world) and patching it for a domain-randomisation sample.
 //!
 //! ```text
 //! cargo bench -p rat-rapier --bench step
@@ -77,5 +79,40 @@ fn snapshot(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, step, sensors, snapshot);
+fn engine(c: &mut Criterion) {
+    use rat_core::engine::Engine;
+    use rat_core::randomization::{DomainRandomization, Range};
+    use rat_rapier::RapierEngine;
+    use std::sync::Arc;
+    let engine = RapierEngine::default();
+    let scene = CompiledScene::shipped("planks").expect("shipped terrain");
+    let model = Arc::new(engine.compile(&scene).expect("compile"));
+    let dr = DomainRandomization {
+        mass_scale: Range::new(0.85, 1.15),
+        friction_scale: Range::new(0.6, 1.3),
+        kp_scale: Range::new(0.7, 1.3),
+        torque_limit_scale: Range::new(0.8, 1.2),
+        ..DomainRandomization::default()
+    };
+    let (sample, _) = dr
+        .sample(scene.scene(), scene.env().episode.imu, 1)
+        .expect("sample");
+    let sample = CompiledScene::new(sample, scene.env().clone()).expect("sample scene");
+    let mut group = c.benchmark_group("engine_planks");
+    group.bench_function("compile", |bench| {
+        bench.iter(|| black_box(engine.compile(&scene)))
+    });
+    group.bench_function("instantiate", |bench| {
+        bench.iter(|| black_box(engine.instantiate(&scene, &model)))
+    });
+    group.bench_function("recompile_sample", |bench| {
+        bench.iter(|| black_box(engine.recompile(&model, &sample)))
+    });
+    group.bench_function("compile_sample", |bench| {
+        bench.iter(|| black_box(engine.compile(&sample)))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, step, sensors, snapshot, engine);
 criterion_main!(benches);

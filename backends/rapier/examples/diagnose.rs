@@ -79,7 +79,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         b.sensors()?.imu_position_world,
         b.foot_normal_forces()
     );
-    let dt = b.timestep();
+    let dt = b.model().scene().timestep_s();
     let feet = b.foot_colliders();
     let mut touch: BTreeMap<String, (u64, f64)> = BTreeMap::new();
     let mut stance = [0u64; 4];

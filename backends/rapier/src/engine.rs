@@ -1,6 +1,8 @@
-//! Rapier as an [`Engine`].
+//! Rapier as an [`Engine`]: a scene compiles into a [`RapierModel`] (the built world), each
+//! simulation is a copy of its world, and a domain-randomisation sample patches a copy of the
+//! base model instead of building the world again.
 
-use crate::{RapierBackend, RapierSettings};
+use crate::{RapierBackend, RapierModel, RapierSettings};
 use rat_core::engine::{Engine, EngineId};
 use rat_core::error::BackendError;
 use rat_core::scene::CompiledScene;
@@ -14,7 +16,7 @@ use std::sync::Arc;
 /// use std::sync::Arc;
 /// let scene = CompiledScene::shipped("flat").unwrap();
 /// let compiled = Compiled::new(Arc::new(rat_rapier::RapierEngine::default()), &scene).unwrap();
-/// let mut env = compiled.env().unwrap();
+/// let mut env = compiled.env().unwrap(); // a copy of the compiled world
 /// env.reset(0).unwrap();
 /// assert!(!env.step(&[1.0; 4]).unwrap().terminated);
 /// ```
@@ -26,21 +28,44 @@ pub struct RapierEngine {
 
 impl Engine for RapierEngine {
     type Backend = RapierBackend;
-    type Model = ();
+    type Model = RapierModel;
 
     fn id(&self) -> EngineId {
         EngineId::Rapier
     }
 
-    fn compile(&self, _scene: &CompiledScene) -> Result<(), BackendError> {
-        self.settings.validate()
+    /// # Errors
+    /// As [`RapierModel::new`].
+    fn compile(&self, scene: &CompiledScene) -> Result<RapierModel, BackendError> {
+        RapierModel::new(scene, self.settings)
     }
 
+    /// Never fails: a copy of the model's world.
     fn instantiate(
         &self,
-        scene: &CompiledScene,
-        _model: &Arc<()>,
+        _scene: &CompiledScene,
+        model: &Arc<RapierModel>,
     ) -> Result<RapierBackend, BackendError> {
-        RapierBackend::with_settings(scene, self.settings)
+        Ok(RapierBackend::from_model(model.clone()))
+    }
+
+    /// Patches a copy of `base` when `scene` differs from its scene only in masses, inertias,
+    /// centres of mass, frictions, servo gains and torque limits (the patched world equals the
+    /// freshly built one bit for bit); otherwise builds `scene`.
+    ///
+    /// # Errors
+    /// As [`compile`](Self::compile).
+    fn recompile(
+        &self,
+        base: &Arc<RapierModel>,
+        scene: &CompiledScene,
+    ) -> Result<RapierModel, BackendError> {
+        match (base.settings == self.settings)
+            .then(|| base.patched(scene))
+            .flatten()
+        {
+            Some(patched) => patched,
+            None => self.compile(scene),
+        }
     }
 }

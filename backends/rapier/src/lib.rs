@@ -36,12 +36,16 @@ mod backend;
 mod canonical;
 mod convert;
 mod engine;
+mod model;
+mod patch;
 mod scene;
 mod servo;
 mod settings;
+mod world;
 
 pub use backend::{ContactReport, RapierBackend, RapierSnapshot};
 pub use engine::RapierEngine;
+pub use model::RapierModel;
 pub use servo::{MIN_KD, Servo};
 pub use settings::{DivergenceLimits, RapierSettings, ServoLaw};
 

@@ -64,6 +64,10 @@ pub(crate) struct RobotHandles {
     pub foot_bodies: [usize; 4],
     /// Every collider with its geom or obstacle name (`"ground"` for the half-space).
     pub collider_names: Vec<(ColliderHandle, String)>,
+    /// The terrain's colliders: the ground, then the obstacles in the spec's order.
+    pub terrain_colliders: Vec<ColliderHandle>,
+    /// Every robot collider with its body and geom index in the model.
+    pub geom_colliders: Vec<(usize, usize, ColliderHandle)>,
 }
 
 fn robot_groups() -> InteractionGroups {
@@ -97,7 +101,7 @@ pub(crate) fn integration_parameters(dt: f64, s: &RapierSettings) -> Integration
     }
 }
 
-/// Adds the terrain's colliders, returning them with their names.
+/// Adds the terrain's colliders, returning them with their names (the ground first).
 fn add_terrain(world: &mut PhysicsWorld, terrain: &TerrainSpec) -> Vec<(ColliderHandle, String)> {
     let ground = ColliderBuilder::halfspace(Unit::new_unchecked(Vector::Z))
         .friction(real(terrain.friction.sliding))
@@ -142,7 +146,7 @@ fn add_terrain(world: &mut PhysicsWorld, terrain: &TerrainSpec) -> Vec<(Collider
 /// Capsules are built from their end points with the collider at the body's origin, other shapes
 /// with a pose. Every collider has exactly zero mass properties: the body's come from the model
 /// (see [`check_mass_properties`]).
-fn collider_of(g: &GeomModel, offset: &Vector3<f64>) -> ColliderBuilder {
+pub(crate) fn collider_of(g: &GeomModel, offset: &Vector3<f64>) -> ColliderBuilder {
     let b = match g.shape {
         GeomShape::Capsule { radius, .. } => {
             let (a, b) = g.capsule_endpoints().expect("a capsule has end points");
@@ -172,15 +176,16 @@ fn collider_of(g: &GeomModel, offset: &Vector3<f64>) -> ColliderBuilder {
 /// properties at the body's origin (the capsules) keep the sum out of that path; offset colliders
 /// (boxes, spheres of the trunk) go through it, which is exact for the trunk's tensor. This check
 /// turns any remaining mismatch into a build error instead of silently wrong dynamics.
-fn check_mass_properties(
-    world: &mut PhysicsWorld,
+pub(crate) fn check_mass_properties(
+    rigid_bodies: &mut RigidBodySet,
+    colliders: &ColliderSet,
     model: &RobotModel,
     bodies: &[RigidBodyHandle],
 ) -> Result<(), String> {
     let tol = if crate::DOUBLE_PRECISION { 1e-9 } else { 1e-4 };
     for (i, (b, h)) in model.bodies.iter().zip(bodies).enumerate() {
-        let rb = &mut world.bodies[*h];
-        rb.recompute_mass_properties_from_colliders(&world.colliders);
+        let rb = &mut rigid_bodies[*h];
+        rb.recompute_mass_properties_from_colliders(colliders);
         let mp = rb.mass_properties().local_mprops;
         let offset = if i == 0 { b.com } else { Vector3::zeros() };
         let com = crate::convert::vector3(mp.local_com) + offset;
@@ -203,6 +208,34 @@ fn check_mass_properties(
     Ok(())
 }
 
+/// Offset of body `b`'s Rapier frame from its model frame, in the model frame (m): the trunk's
+/// centre of mass for the free root, zero for the legs.
+pub(crate) fn frame_offset(model: &RobotModel, b: usize) -> Vector3<f64> {
+    if model.bodies[b].parent.is_none() {
+        model.bodies[b].com
+    } else {
+        Vector3::zeros()
+    }
+}
+
+/// The model's mass properties of body `i` in its Rapier frame.
+pub(crate) fn mass_properties(model: &RobotModel, i: usize) -> MassProperties {
+    let b = &model.bodies[i];
+    let (moments, axes) = b.principal_inertia();
+    MassProperties::with_principal_inertia_frame(
+        vector(&(b.com - frame_offset(model, i))),
+        real(b.mass_kg),
+        vector(&moments),
+        rotation(&axes),
+    )
+}
+
+/// Anchor of joint `j` in its parent's Rapier frame (m).
+pub(crate) fn joint_anchor(model: &RobotModel, j: usize) -> Vector3<f64> {
+    let jm = &model.joints[j];
+    model.bodies[jm.child].position_in_parent - frame_offset(model, jm.parent)
+}
+
 /// Builds the world with the robot at zero joint angles, trunk frame at the origin.
 ///
 /// # Errors
@@ -216,16 +249,11 @@ pub(crate) fn build(
     world.gravity = Vector::new(0.0, 0.0, real(-model.gravity_mps2));
     world.integration_parameters = integration_parameters(model.timestep_s, s);
     let mut collider_names = add_terrain(&mut world, terrain);
+    let terrain_colliders = collider_names.iter().map(|(h, _)| *h).collect();
+    let mut geom_colliders = vec![];
 
     let trunk_com = model.bodies[0].com;
-    // Offset of each body's Rapier frame from its model frame (in the model frame).
-    let offset = |b: usize| {
-        if model.bodies[b].parent.is_none() {
-            model.bodies[b].com
-        } else {
-            Vector3::zeros()
-        }
-    };
+    let offset = |b: usize| frame_offset(model, b);
     // Model frame origins in the world at zero joint angles (all frames parallel to the world).
     let mut origin: Vec<Vector3<f64>> = Vec::with_capacity(model.bodies.len());
     let mut bodies = Vec::with_capacity(model.bodies.len());
@@ -236,13 +264,7 @@ pub(crate) fn build(
             None => Vector3::zeros(),
         };
         origin.push(o);
-        let (moments, axes) = b.principal_inertia();
-        let mprops = MassProperties::with_principal_inertia_frame(
-            vector(&(b.com - offset(i))),
-            real(b.mass_kg),
-            vector(&moments),
-            rotation(&axes),
-        );
+        let mprops = mass_properties(model, i);
         let rb = if b.parent.is_none() && s.fixed_trunk {
             RigidBodyBuilder::fixed()
         } else {
@@ -253,7 +275,7 @@ pub(crate) fn build(
             .additional_mass_properties(mprops)
             .can_sleep(false);
         let handle = world.bodies.insert(rb);
-        for g in b.geoms.iter().filter(|g| g.collide) {
+        for (k, g) in b.geoms.iter().enumerate().filter(|(_, g)| g.collide) {
             let c = collider_of(g, &offset(i))
                 .friction(real(g.friction.sliding))
                 .friction_combine_rule(CoefficientCombineRule::Max)
@@ -262,6 +284,7 @@ pub(crate) fn build(
                 .colliders
                 .insert_with_parent(c, handle, &mut world.bodies);
             collider_names.push((ch, g.name.clone()));
+            geom_colliders.push((i, k, ch));
             if let Some(leg) = g.foot {
                 feet[leg.index()] = ch;
             }
@@ -274,7 +297,7 @@ pub(crate) fn build(
     for (j, jm) in model.joints.iter().enumerate() {
         let servo = Servo::of(jm);
         let motor_damping = servo.motor_damping(s.servo_law, h);
-        let anchor = model.bodies[jm.child].position_in_parent - offset(jm.parent);
+        let anchor = joint_anchor(model, j);
         let joint = RevoluteJointBuilder::new(vector(&jm.axis))
             .local_anchor1(vector(&anchor))
             .local_anchor2(Vector::ZERO)
@@ -352,7 +375,7 @@ pub(crate) fn build(
     if feet.contains(&ColliderHandle::invalid()) {
         return Err("the model lacks a colliding foot geom on some leg".into());
     }
-    check_mass_properties(&mut world, model, &bodies)?;
+    check_mass_properties(&mut world.bodies, &world.colliders, model, &bodies)?;
     let foot_tips = model.feet.map(|f| f.tip);
     let foot_bodies = model.feet.map(|f| f.body);
     Ok((
@@ -368,6 +391,8 @@ pub(crate) fn build(
             foot_tips,
             foot_bodies,
             collider_names,
+            terrain_colliders,
+            geom_colliders,
         },
     ))
 }

@@ -108,21 +108,18 @@ impl RapierSettings {
     /// Checks that every setting is usable.
     ///
     /// # Errors
-    /// [`BackendError::Build`] naming the first bad setting.
+    /// [`BackendError::Invalid`] naming the first bad setting, its value and its range.
     pub fn validate(&self) -> Result<(), BackendError> {
-        let bad = |what: &str, value: String| {
-            Err(BackendError::Build {
-                backend: crate::NAME.into(),
-                message: format!("setting {what} = {value} is invalid"),
-            })
+        let bad = |field: &str, value: &dyn std::fmt::Display, reason: &str| {
+            Err(BackendError::invalid(crate::NAME, field, value, reason))
         };
         if self.substeps == 0 {
-            return bad("substeps", "0 (need at least 1)".into());
+            return bad("substeps", &0, "must be at least 1");
         }
         if self.pgs_iterations == 0 {
-            return bad("pgs_iterations", "0 (need at least 1)".into());
+            return bad("pgs_iterations", &0, "must be at least 1");
         }
-        for (what, v) in [
+        for (field, v) in [
             ("length_unit_m", self.length_unit_m),
             (
                 "contact_natural_frequency_hz",
@@ -142,16 +139,14 @@ impl RapierSettings {
             ),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return bad(what, format!("{v} (must be positive and finite)"));
+                return bad(field, &v, "must be positive and finite");
             }
         }
         if !(self.contact_damping_ratio.is_finite() && self.contact_damping_ratio >= 0.0) {
             return bad(
                 "contact_damping_ratio",
-                format!(
-                    "{} (must be non-negative and finite)",
-                    self.contact_damping_ratio
-                ),
+                &self.contact_damping_ratio,
+                "must be non-negative and finite",
             );
         }
         Ok(())
@@ -169,8 +164,10 @@ mod tests {
             pgs_iterations: 0,
             ..RapierSettings::default()
         };
-        let e = s.validate().unwrap_err().to_string();
-        assert!(e.contains("pgs_iterations"), "{e}");
+        assert_eq!(
+            s.validate().unwrap_err(),
+            BackendError::invalid("rapier", "pgs_iterations", 0, "must be at least 1")
+        );
         let s = RapierSettings {
             length_unit_m: f64::NAN,
             ..RapierSettings::default()

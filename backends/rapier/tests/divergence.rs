@@ -125,7 +125,7 @@ fn bad_input_is_a_typed_error() {
         "{e}"
     );
 
-    // An invalid spec is rejected when the scene is compiled; an invalid setting is a build error.
+    // An invalid spec is rejected when the scene is compiled; an invalid setting is named.
     let mut s = scene.clone();
     s.terrain.friction.sliding = -1.0;
     assert!(matches!(
@@ -145,7 +145,7 @@ fn bad_input_is_a_typed_error() {
     let scene = CompiledScene::new(scene, EnvSpec::shipped()).unwrap();
     assert!(matches!(
         RapierBackend::with_settings(&scene, settings),
-        Err(BackendError::Build { .. })
+        Err(BackendError::Invalid { field, value, .. }) if field == "substeps" && value == "0"
     ));
 }
 

@@ -206,7 +206,7 @@ fn imu_readings_are_the_derivatives_of_its_pose() {
     let mut env = env("flat");
     let init = env.initial_state(0);
     let mapper = env.mapper().clone();
-    let dt = env.backend().timestep();
+    let dt = env.scene().timestep_s();
     let b = env.backend_mut();
     b.reset(&init).unwrap();
     b.set_joint_targets(&init.joint_targets);

@@ -106,7 +106,7 @@ fn step_response(law: ServoLaw, delta: f64) -> (f64, f64, f64) {
         hip,
         q0: init.joint_angles[j],
         target: targets[j],
-        h: b.timestep(),
+        h: b.model().scene().timestep_s(),
         n,
     };
     let reference = reference(&servo, law, inertia, gravity, step);

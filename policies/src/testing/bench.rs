@@ -20,6 +20,7 @@ use crate::workers::factory::EnvBuilder;
 use crate::workers::{EnvPool, Start};
 use nalgebra::DMatrix;
 use rand_chacha::ChaCha8Rng;
+use rat_core::engine::{EngineId, FromFn};
 use rat_core::randomization::DomainRandomization;
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{ActionSpace, EnvSpec, Scene};
@@ -41,12 +42,16 @@ fn policy() -> Result<(GaussianMlp, PpoConfig), NetworkError> {
 
 /// `num_envs` treadmill environments with `params` on flat ground (seed 0, fresh episodes).
 fn pool(params: TreadmillParams, num_envs: usize) -> Result<EnvPool<Treadmill>, TrainError> {
+    let scene = Scene::shipped("flat")?;
     let builder = EnvBuilder::new(
-        Arc::new(move |_: &CompiledScene| Ok(Treadmill::new(params))),
+        Arc::new(FromFn::new(
+            EngineId::Custom("treadmill"),
+            move |_: &CompiledScene| Ok(Treadmill::new(params)),
+        )),
+        &scene,
         EnvSpec::shipped(),
         DomainRandomization::default(),
     )?;
-    let scene = Scene::shipped("flat")?;
     Ok(EnvPool::start(builder, &scene, 0, num_envs, None, Start::Fresh)?.0)
 }
 

@@ -22,11 +22,13 @@
 //! ```no_run
 //! # use rat_policies::trainer::{TrainSetup, Trainer};
 //! # use rat_policies::config::PpoConfig;
-//! # use rat_core::scene::CompiledScene;
+//! # use rat_core::engine::Engine;
 //! # use rat_core::spec::{EnvSpec, Scene};
-//! # fn demo<B: rat_core::PhysicsBackend + 'static>(build: fn(&CompiledScene) -> Result<B, rat_core::BackendError>) -> Result<(), rat_policies::TrainError> {
+//! # use std::sync::Arc;
+//! # fn demo<E: Engine>(engine: E) -> Result<(), rat_policies::TrainError> {
 //! let setup = TrainSetup { scene: Scene::shipped("flat")?, env_spec: EnvSpec::shipped(), config: PpoConfig::shipped(), seed: 0, num_envs: 2 };
-//! let mut trainer = Trainer::new(setup, build)?;
+//! // The scene is compiled once; each of the 2 workers instantiates its backend from it.
+//! let mut trainer = Trainer::new(setup, Arc::new(engine))?;
 //! while trainer.counters().rl_steps < 100_000 {
 //!     let row = trainer.iterate()?;
 //!     println!("{} RL steps: mean return {:?}", row.rl_steps, row.mean_return);
@@ -55,8 +57,7 @@ use crate::workers::factory::EnvBuilder;
 use crate::workers::{EnvPool, Start, Started};
 use rand_chacha::ChaCha8Rng;
 use rat_core::backend::PhysicsBackend;
-use rat_core::error::BackendError;
-use rat_core::scene::CompiledScene;
+use rat_core::engine::Engine;
 use rat_core::spec::{EnvSpec, Scene};
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -122,20 +123,17 @@ fn check_setup(setup: &TrainSetup) -> Result<(), TrainError> {
     Ok(())
 }
 
-/// Starts the run's environments on the backends `factory` makes: where the factory enters the
-/// pool. The workers call it in `workers/factory.rs` and nowhere else.
-fn start_pool<B, F>(
+/// Starts the run's environments on `engine`: where the engine enters the pool. The scene is
+/// compiled once here (in `workers/factory.rs`); every worker instantiates its backend from it.
+fn start_pool<E: Engine>(
     setup: &TrainSetup,
-    factory: F,
+    engine: Arc<E>,
     expected_backend: Option<String>,
     start: Start,
-) -> Result<(EnvPool<B>, Started), TrainError>
-where
-    B: PhysicsBackend + 'static,
-    F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
-{
+) -> Result<(EnvPool<E::Backend>, Started), TrainError> {
     let builder = EnvBuilder::new(
-        Arc::new(factory),
+        engine,
+        &setup.scene,
         setup.env_spec.clone(),
         setup.config.randomization,
     )?;
@@ -150,17 +148,23 @@ where
 }
 
 impl<B: PhysicsBackend + 'static> Trainer<B> {
-    /// A fresh run: initialises the policy from the seed and starts `num_envs` workers, each
-    /// building its backend with `factory`.
+    /// A fresh run: initialises the policy from the seed, compiles the scene with `engine` once
+    /// and starts `num_envs` workers, each instantiating its backend from the compiled model
+    /// (under domain randomisation, every episode's backend comes from the engine's model of its
+    /// sampled scene, [`Engine::recompile`]). A closure that makes backends is an engine through
+    /// [`FromFn`](rat_core::engine::FromFn); an engine of a
+    /// [`Registry`](rat_core::engine::Registry) through
+    /// [`AnyEngine`](rat_core::engine::AnyEngine).
     ///
     /// # Errors
-    /// [`TrainError::Config`] / [`TrainError::Spec`] for an invalid setup; from the workers,
-    /// [`TrainError::Backend`] if the factory fails, [`TrainError::Spec`] if an env cannot be
-    /// built, [`TrainError::Env`] if a reset fails, [`TrainError::WorkerDied`] if a worker thread
-    /// cannot be started or panics.
-    pub fn new<F>(setup: TrainSetup, factory: F) -> Result<Trainer<B>, TrainError>
+    /// [`TrainError::Config`] / [`TrainError::Spec`] for an invalid setup; [`TrainError::Backend`]
+    /// (as environment 0's) if the engine cannot compile the scene; from the workers,
+    /// [`TrainError::Backend`] if a backend cannot be made, [`TrainError::Spec`] if an env cannot
+    /// be built, [`TrainError::Env`] if a reset fails, [`TrainError::WorkerDied`] if a worker
+    /// thread cannot be started or panics.
+    pub fn new<E>(setup: TrainSetup, engine: Arc<E>) -> Result<Trainer<B>, TrainError>
     where
-        F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
+        E: Engine<Backend = B>,
     {
         check_setup(&setup)?;
         let c = &setup.config;
@@ -171,7 +175,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
             setup.seed,
         )?;
         let adam = Adam::new(policy.num_params(), c.adam);
-        let (pool, started) = start_pool(&setup, factory, None, Start::Fresh)?;
+        let (pool, started) = start_pool(&setup, engine, None, Start::Fresh)?;
         let counters = Counters {
             physics_steps: started.physics_steps,
             ..Counters::default()
@@ -205,13 +209,13 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
     /// [`CheckpointError::Inconsistent`](crate::error::CheckpointError::Inconsistent) for a policy
     /// or generator state that does not fit; [`TrainError::ReplayMismatch`] if an episode does not
     /// replay; the errors of [`new`](Self::new).
-    pub fn resume<F>(
+    pub fn resume<E>(
         checkpoint: Checkpoint,
         setup: TrainSetup,
-        factory: F,
+        engine: Arc<E>,
     ) -> Result<Trainer<B>, TrainError>
     where
-        F: Fn(&CompiledScene) -> Result<B, BackendError> + Send + Sync + 'static,
+        E: Engine<Backend = B>,
     {
         check_setup(&setup)?;
         let ck = checkpoint;
@@ -220,7 +224,7 @@ impl<B: PhysicsBackend + 'static> Trainer<B> {
         let shuffle = resume::shuffle_rng(&ck.shuffle_rng)?;
         let (pool, started) = start_pool(
             &setup,
-            factory,
+            engine,
             Some(ck.backend.clone()),
             Start::Restore(ck.envs),
         )?;

@@ -1,0 +1,262 @@
+//! [`PyBulletWorker`]: the parent's side of the protocol.
+
+use super::codec::{In, Out, protocol_error, read_frame, write_frame};
+use super::{
+    OP_INIT, OP_QUIT, OP_RAW_STEP, OP_RESET, OP_RESTORE, OP_SNAPSHOT, OP_STEP, WORKER_ARG,
+    worker_executable,
+};
+use crate::backend::PyBulletOptions;
+use crate::model::PyBulletModel;
+use crate::python::BACKEND;
+use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
+use rat_core::error::BackendError;
+use rat_core::leg::NUM_JOINTS;
+use rat_core::scene::CompiledScene;
+use std::io::{BufReader, BufWriter};
+use std::path::Path;
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+static NEXT_UID: AtomicU64 = AtomicU64::new(1);
+
+/// A state of a [`PyBulletWorker`]: a handle to a snapshot held in the worker process. Cloning
+/// is cheap; the worker frees it after the last clone is dropped.
+#[derive(Debug, Clone)]
+pub struct PyBulletWorkerSnapshot {
+    owner: u64,
+    handle: Arc<WorkerHandle>,
+}
+
+#[derive(Debug)]
+struct WorkerHandle {
+    id: u32,
+    graveyard: Arc<Mutex<Vec<u32>>>,
+}
+
+impl Drop for WorkerHandle {
+    fn drop(&mut self) {
+        if let Ok(mut g) = self.graveyard.lock() {
+            g.push(self.id);
+        }
+    }
+}
+
+/// A [`PyBulletBackend`](crate::PyBulletBackend) in a worker process of its own, behind the same [`PhysicsBackend`]
+/// trait. `set_joint_targets` only buffers, `step` sends the targets and receives the new sensor
+/// frame in one round trip, `sensors` returns that frame.
+///
+/// Each instance owns one worker process; a thread owning an instance steps in parallel with the
+/// other threads' workers.
+pub struct PyBulletWorker {
+    uid: u64,
+    child: Child,
+    writer: BufWriter<ChildStdin>,
+    reader: BufReader<ChildStdout>,
+    request: Out,
+    reply: Vec<u8>,
+    targets: [f64; NUM_JOINTS],
+    frame: SensorFrame,
+    graveyard: Arc<Mutex<Vec<u32>>>,
+}
+
+impl std::fmt::Debug for PyBulletWorker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PyBulletWorker")
+            .field("pid", &self.child.id())
+            .finish_non_exhaustive()
+    }
+}
+
+impl PyBulletWorker {
+    /// A worker with the default options on `scene`, started from [`worker_executable`].
+    ///
+    /// # Errors
+    /// [`BackendError::MissingDependency`] when no worker executable is found, or what
+    /// [`PyBulletModel::compile`] returns here and
+    /// [`PyBulletBackend::from_model`](crate::PyBulletBackend::from_model) in the worker (Python,
+    /// pybullet errors); [`BackendError::Engine`] when the process cannot be started.
+    pub fn new(scene: &CompiledScene) -> Result<PyBulletWorker, BackendError> {
+        Self::with_options(scene, PyBulletOptions::default())
+    }
+
+    /// As [`new`](Self::new) with explicit options.
+    ///
+    /// # Errors
+    /// As [`new`](Self::new); [`BackendError::Invalid`] for an option out of its range.
+    pub fn with_options(
+        scene: &CompiledScene,
+        options: PyBulletOptions,
+    ) -> Result<PyBulletWorker, BackendError> {
+        Self::from_model(&PyBulletModel::compile(scene, options)?)
+    }
+
+    /// A worker building a compiled model, started from [`worker_executable`].
+    ///
+    /// # Errors
+    /// As [`new`](Self::new), without the compile errors.
+    pub fn from_model(model: &PyBulletModel) -> Result<PyBulletWorker, BackendError> {
+        Self::spawn_model(&worker_executable()?, model)
+    }
+
+    /// Starts `exe __rat-pybullet-worker` and builds the scene in it.
+    ///
+    /// # Errors
+    /// As [`spawn_model`](Self::spawn_model), and [`PyBulletModel::compile`]'s errors.
+    pub fn spawn(
+        exe: &Path,
+        scene: &CompiledScene,
+        options: PyBulletOptions,
+    ) -> Result<PyBulletWorker, BackendError> {
+        Self::spawn_model(exe, &PyBulletModel::compile(scene, options)?)
+    }
+
+    /// Starts `exe __rat-pybullet-worker` and sends it `model` to build.
+    ///
+    /// # Errors
+    /// [`BackendError::Engine`] when the process cannot be started or breaks the protocol; what
+    /// the worker's [`PyBulletBackend::from_model`](crate::PyBulletBackend::from_model) returns.
+    pub fn spawn_model(exe: &Path, model: &PyBulletModel) -> Result<PyBulletWorker, BackendError> {
+        let mut child = Command::new(exe)
+            .arg(WORKER_ARG)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .map_err(|e| BackendError::Engine {
+                backend: BACKEND.into(),
+                message: format!("cannot start the worker {}: {e}", exe.display()),
+            })?;
+        let (Some(stdin), Some(stdout)) = (child.stdin.take(), child.stdout.take()) else {
+            let _ = child.kill();
+            return Err(BackendError::Engine {
+                backend: BACKEND.into(),
+                message: "worker pipes missing".into(),
+            });
+        };
+        let mut w = PyBulletWorker {
+            uid: NEXT_UID.fetch_add(1, Ordering::Relaxed),
+            child,
+            writer: BufWriter::new(stdin),
+            reader: BufReader::new(stdout),
+            request: Out::default(),
+            reply: Vec::new(),
+            targets: [0.0; NUM_JOINTS],
+            frame: SensorFrame::default(),
+            graveyard: Arc::default(),
+        };
+        w.begin();
+        w.request.model(model);
+        w.call(OP_INIT)?;
+        Ok(w)
+    }
+
+    /// The worker's process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    fn begin(&mut self) {
+        self.request.0.clear();
+        let dropped: Vec<u32> = match self.graveyard.lock() {
+            Ok(mut g) => std::mem::take(&mut *g),
+            Err(p) => std::mem::take(&mut *p.into_inner()),
+        };
+        self.request.u32(dropped.len() as u32);
+        for d in dropped {
+            self.request.u32(d);
+        }
+    }
+
+    fn call(&mut self, op: u8) -> Result<(), BackendError> {
+        let dead = |e: std::io::Error| BackendError::Engine {
+            backend: BACKEND.into(),
+            message: format!("the worker process is gone ({e})"),
+        };
+        write_frame(&mut self.writer, op, &self.request.0).map_err(dead)?;
+        let status = read_frame(&mut self.reader, &mut self.reply).map_err(dead)?;
+        if status == 0 {
+            Ok(())
+        } else {
+            Err(In(&self.reply).error().map_err(protocol_error)?)
+        }
+    }
+
+    fn call_frame(&mut self, op: u8) -> Result<(), BackendError> {
+        self.call(op)?;
+        self.frame = In(&self.reply).frame().map_err(protocol_error)?;
+        Ok(())
+    }
+}
+
+impl Drop for PyBulletWorker {
+    fn drop(&mut self) {
+        self.begin();
+        let _ = self.call(OP_QUIT);
+        let _ = self.child.wait();
+    }
+}
+
+impl PhysicsBackend for PyBulletWorker {
+    type Snapshot = PyBulletWorkerSnapshot;
+
+    fn name(&self) -> &'static str {
+        BACKEND
+    }
+
+    fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError> {
+        self.begin();
+        let p = initial.body_position_m;
+        let q = initial.body_orientation.quaternion();
+        self.request.f64s(&[p.x, p.y, p.z, q.w, q.i, q.j, q.k]);
+        self.request.f64s(&initial.joint_angles);
+        self.request.f64s(&initial.joint_targets);
+        self.targets = initial.joint_targets;
+        self.call_frame(OP_RESET)
+    }
+
+    fn set_joint_targets(&mut self, targets: &[f64; NUM_JOINTS]) {
+        self.targets = *targets;
+    }
+
+    fn step(&mut self) -> Result<(), BackendError> {
+        self.begin();
+        let t = self.targets;
+        self.request.f64s(&t);
+        self.call_frame(OP_STEP)
+    }
+
+    fn raw_step(&mut self) -> Result<(), BackendError> {
+        self.begin();
+        self.call(OP_RAW_STEP)
+    }
+
+    fn sensors(&mut self) -> Result<SensorFrame, BackendError> {
+        Ok(self.frame)
+    }
+
+    fn snapshot(&mut self) -> Result<PyBulletWorkerSnapshot, BackendError> {
+        self.begin();
+        self.call(OP_SNAPSHOT)?;
+        let id = In(&self.reply).u32().map_err(protocol_error)?;
+        Ok(PyBulletWorkerSnapshot {
+            owner: self.uid,
+            handle: Arc::new(WorkerHandle {
+                id,
+                graveyard: self.graveyard.clone(),
+            }),
+        })
+    }
+
+    fn restore(&mut self, snapshot: &PyBulletWorkerSnapshot) -> Result<(), BackendError> {
+        if snapshot.owner != self.uid {
+            return Err(BackendError::Snapshot {
+                backend: BACKEND.into(),
+                message: "the snapshot belongs to another PyBulletWorker".into(),
+            });
+        }
+        self.begin();
+        self.request.u32(snapshot.handle.id);
+        self.call_frame(OP_RESTORE)
+    }
+}
