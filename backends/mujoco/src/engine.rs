@@ -11,8 +11,10 @@
 //! bytes of the model buffer) different: MuJoCo's compiler turns `fullinertia` into `body_iquat`
 //! differently from `mju_eig3` (up to 6.7e-16 on one thigh's quaternion; the eigenvalues match),
 //! which moves `dof_M0`, `body_invweight0` and `dof_invweight0` by about 4e-15 (relative). The
-//! trot's sensor frames then differ from the first physics step (200 steps: joint angles by up to
-//! 2.2e-13 rad, the IMU position by 3e-15 m). A compile costs about a millisecond per episode.
+//! trot's sensor frames then part within the first 40 physics steps (at steps 0, 4 and 39 for the
+//! three samples; over 200 steps joint angles differ by up to 2.2e-13 rad, the IMU position by
+//! 3e-15 m). A compile costs about 3 ms per randomised episode
+//! (`cargo bench -p rat-mujoco --bench step -- engine`: compile 3.2-3.7 ms, instantiate 52 µs).
 
 use crate::{MujocoBackend, MujocoModel};
 use rat_core::engine::{Engine, EngineId};

@@ -1,10 +1,14 @@
 //! Bit-identical rollouts: the same seed twice, in fresh backends and in one backend reset twice.
+use rat_core::backend::{PhysicsBackend, SensorFrame};
+use rat_core::engine::{Compiled, Engine};
 use rat_core::env::Env;
+use rat_core::randomization::{DomainRandomization, Range};
 use rat_core::rollout::{RolloutSummary, rollout};
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_policies::OpenLoopTrot;
 use rat_pybullet::PyBulletBackend;
+use std::sync::Arc;
 
 fn spec(rl_steps: u32) -> EnvSpec {
     let mut s = EnvSpec::shipped();
@@ -78,4 +82,51 @@ fn standing_on_the_start_then_resetting_equals_a_fresh_backend() {
     }
     let after = rollout(&mut env, &mut OpenLoopTrot::default(), 0, None).unwrap();
     assert_eq!(bits(&fresh), bits(&after));
+}
+
+/// 200 physics steps of the trot from the standing pose on a backend of `compiled`.
+fn trot_frames<E: Engine>(compiled: &Compiled<E>) -> Vec<SensorFrame> {
+    let env = compiled.env().unwrap();
+    let init = env.initial_state(0);
+    let mapper = env.mapper().clone();
+    let mut b = env.into_backend();
+    b.reset(&init).unwrap();
+    (0..200)
+        .map(|k| {
+            b.set_joint_targets(&mapper.map(k, [1.0; 4]).unwrap().targets);
+            b.step().unwrap();
+            b.sensors().unwrap()
+        })
+        .collect()
+}
+
+/// A domain-randomisation sample through `Engine::recompile` from the base model simulates
+/// exactly as the sample compiled from scratch.
+#[test]
+fn a_recompiled_sample_runs_as_a_freshly_compiled_one() {
+    let dr = DomainRandomization {
+        mass_scale: Range::new(0.85, 1.15),
+        friction_scale: Range::new(0.6, 1.3),
+        kp_scale: Range::new(0.7, 1.3),
+        torque_limit_scale: Range::new(0.8, 1.2),
+        ..DomainRandomization::default()
+    };
+    let base = CompiledScene::shipped("planks").unwrap();
+    let compiled = Compiled::new(
+        Arc::new(rat_pybullet::PyBulletEngine {
+            options: rat_pybullet::PyBulletOptions::default(),
+            placement: rat_pybullet::Placement::InProcess,
+        }),
+        &base,
+    )
+    .unwrap();
+    for seed in 0..2 {
+        let (sample, _) = dr
+            .sample(base.scene(), base.env().episode.imu, seed)
+            .unwrap();
+        let sample = CompiledScene::new(sample, base.env().clone()).unwrap();
+        let fresh = Compiled::new(compiled.engine().clone(), &sample).unwrap();
+        let recompiled = compiled.randomized(&sample).unwrap();
+        assert_eq!(trot_frames(&recompiled), trot_frames(&fresh), "seed {seed}");
+    }
 }

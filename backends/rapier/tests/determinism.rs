@@ -1,13 +1,16 @@
 //! Bit-identical rollouts for the same seed, and snapshots that carry between backends.
 
-use rat_core::backend::PhysicsBackend;
+use rat_core::backend::{PhysicsBackend, SensorFrame};
+use rat_core::engine::{Compiled, Engine};
 use rat_core::env::Env;
 use rat_core::error::BackendError;
+use rat_core::randomization::{DomainRandomization, Range};
 use rat_core::rollout::{RolloutSummary, rollout};
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
 use rat_policies::OpenLoopTrot;
 use rat_rapier::RapierBackend;
+use std::sync::Arc;
 
 fn env(terrain: &str, spec: &EnvSpec) -> Env<RapierBackend> {
     let scene = CompiledScene::new(Scene::shipped(terrain).unwrap(), spec.clone()).unwrap();
@@ -94,4 +97,44 @@ fn a_snapshot_continues_identically_in_another_backend() {
         c.backend_mut().restore(&snap),
         Err(BackendError::Snapshot { .. })
     ));
+}
+
+/// 200 physics steps of the trot from the standing pose on a backend of `compiled`.
+fn trot_frames<E: Engine>(compiled: &Compiled<E>) -> Vec<SensorFrame> {
+    let env = compiled.env().unwrap();
+    let init = env.initial_state(0);
+    let mapper = env.mapper().clone();
+    let mut b = env.into_backend();
+    b.reset(&init).unwrap();
+    (0..200)
+        .map(|k| {
+            b.set_joint_targets(&mapper.map(k, [1.0; 4]).unwrap().targets);
+            b.step().unwrap();
+            b.sensors().unwrap()
+        })
+        .collect()
+}
+
+/// A domain-randomisation sample through `Engine::recompile` from the base model simulates
+/// exactly as the sample compiled from scratch.
+#[test]
+fn a_recompiled_sample_runs_as_a_freshly_compiled_one() {
+    let dr = DomainRandomization {
+        mass_scale: Range::new(0.85, 1.15),
+        friction_scale: Range::new(0.6, 1.3),
+        kp_scale: Range::new(0.7, 1.3),
+        torque_limit_scale: Range::new(0.8, 1.2),
+        ..DomainRandomization::default()
+    };
+    let base = CompiledScene::shipped("planks").unwrap();
+    let compiled = Compiled::new(Arc::new(rat_rapier::RapierEngine::default()), &base).unwrap();
+    for seed in 0..2 {
+        let (sample, _) = dr
+            .sample(base.scene(), base.env().episode.imu, seed)
+            .unwrap();
+        let sample = CompiledScene::new(sample, base.env().clone()).unwrap();
+        let fresh = Compiled::new(compiled.engine().clone(), &sample).unwrap();
+        let recompiled = compiled.randomized(&sample).unwrap();
+        assert_eq!(trot_frames(&recompiled), trot_frames(&fresh), "seed {seed}");
+    }
 }
