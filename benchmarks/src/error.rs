@@ -1,6 +1,8 @@
 //! Errors of the CLI, each with an exit code a script can act on.
 
-use rat_core::error::{BackendError, EnvError, RolloutError, SpecError};
+use rat_core::error::{BackendError, RegistryError, SpecError};
+use rat_core::io::WriteError;
+use rat_eval::EvalError;
 use rat_policies::error::{CheckpointError, ConfigError, TrainError};
 use std::path::PathBuf;
 use thiserror::Error;
@@ -8,37 +10,27 @@ use thiserror::Error;
 /// A CLI failure.
 #[derive(Debug, Error)]
 pub enum BenchError {
-    /// A backend name nobody knows.
-    #[error("unknown backend `{name}`; backends compiled into this build: {}", if compiled.is_empty() { "(none)".to_string() } else { compiled.join(", ") })]
-    UnknownBackend {
-        /// The name given.
-        name: String,
-        /// Backends compiled in.
-        compiled: Vec<String>,
-    },
-    /// A known backend that this build does not include.
-    #[error("backend `{name}` is not compiled into this build (compiled: {}); rebuild with `--features {name}`{}", if compiled.is_empty() { "(none)".to_string() } else { compiled.join(", ") }, if name == "rapier" { "" } else { " after running scripts/setup-venv.sh" })]
-    NotCompiled {
-        /// The backend.
-        name: String,
-        /// Backends compiled in.
-        compiled: Vec<String>,
-    },
+    /// An evaluation or report failed (engine, env, policy, files).
+    #[error(transparent)]
+    Eval(#[from] EvalError),
+    /// An engine that is unknown or not compiled into this build.
+    #[error(transparent)]
+    Registry(#[from] RegistryError),
     /// A spec or configuration problem.
     #[error(transparent)]
     Spec(#[from] SpecError),
+    /// A spec file given on the command line (`--robot`, `--env`, `--terrain`) is invalid.
+    #[error("{path}: {source}", path = path.display())]
+    SpecFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with the field.
+        #[source]
+        source: SpecError,
+    },
     /// The backend failed.
     #[error(transparent)]
     Backend(#[from] BackendError),
-    /// The env failed.
-    #[error(transparent)]
-    Env(#[from] EnvError),
-    /// A rollout failed.
-    #[error(transparent)]
-    Rollout(#[from] RolloutError),
-    /// A policy argument that is neither a known policy nor a readable policy file.
-    #[error("unknown policy `{0}`: use `trot` or the path of a policy file")]
-    UnknownPolicy(String),
     /// Bad command-line value.
     #[error("invalid argument {arg}: {message}")]
     Argument {
@@ -48,14 +40,17 @@ pub enum BenchError {
         message: String,
     },
     /// File I/O.
-    #[error("{path}: {source}")]
+    #[error("{path}: {source}", path = path.display())]
     Io {
         /// The file.
-        path: String,
+        path: PathBuf,
         /// The OS error.
         #[source]
         source: std::io::Error,
     },
+    /// A file could not be written.
+    #[error(transparent)]
+    Write(#[from] WriteError),
     /// The PPO configuration file is unreadable or invalid.
     #[error(transparent)]
     Config(#[from] ConfigError),
@@ -67,7 +62,9 @@ pub enum BenchError {
     Train(#[from] TrainError),
     /// `train` without `--resume` into a directory that already holds a run.
     #[error(
-        "{dir} already holds a training run ({checkpoint} exists): pass --resume to continue it, or choose another --out"
+        "{dir} already holds a training run ({checkpoint} exists): pass --resume to continue it, or choose another --out",
+        dir = dir.display(),
+        checkpoint = checkpoint.display()
     )]
     RunExists {
         /// The output directory.
@@ -77,7 +74,9 @@ pub enum BenchError {
     },
     /// `train --resume` into a directory without a checkpoint.
     #[error(
-        "nothing to resume: {checkpoint} does not exist; run without --resume to start training in {dir}"
+        "nothing to resume: {checkpoint} does not exist; run without --resume to start training in {dir}",
+        dir = dir.display(),
+        checkpoint = checkpoint.display()
     )]
     NothingToResume {
         /// The output directory.
@@ -85,57 +84,90 @@ pub enum BenchError {
         /// The missing checkpoint.
         checkpoint: PathBuf,
     },
-    /// A `progress.csv` lacks a column or holds a malformed value.
-    #[error("{path}, line {line}: {message}")]
-    Csv {
-        /// The file.
-        path: PathBuf,
-        /// 1-based line.
-        line: usize,
-        /// What is wrong.
-        message: String,
-    },
-    /// The training curve could not be drawn.
-    #[error("cannot draw {path}: {message}")]
-    Plot {
-        /// The SVG file.
-        path: PathBuf,
-        /// The plotting library's message.
-        message: String,
-    },
+}
+
+fn unavailable(b: &BackendError) -> bool {
+    matches!(
+        b,
+        BackendError::MissingDependency { .. } | BackendError::VersionMismatch { .. }
+    )
+}
+
+fn registry_code(r: &RegistryError) -> i32 {
+    match r {
+        RegistryError::Unknown { .. } | RegistryError::Repeated { .. } | RegistryError::Empty => 2,
+        RegistryError::NotCompiled { .. } => 4,
+        RegistryError::Duplicate { .. } => 5,
+        RegistryError::Backend(b) if unavailable(b) => 4,
+        RegistryError::Backend(_) => 5,
+    }
 }
 
 impl BenchError {
-    /// Process exit code: 2 usage, 3 spec/config/policy/checkpoint, 4 backend unavailable, 5 runtime
-    /// failure.
+    /// Process exit code: 2 usage, 3 spec/config/policy/checkpoint/file, 4 engine unavailable
+    /// (not compiled in, or its library missing), 5 runtime failure.
     pub fn exit_code(&self) -> i32 {
         match self {
-            BenchError::UnknownBackend { .. }
-            | BenchError::Argument { .. }
+            BenchError::Argument { .. }
             | BenchError::RunExists { .. }
             | BenchError::NothingToResume { .. } => 2,
+            BenchError::Registry(r) => registry_code(r),
             BenchError::Config(_)
             | BenchError::Checkpoint(_)
-            | BenchError::Plot { .. }
-            | BenchError::Csv { .. } => 3,
+            | BenchError::Spec(_)
+            | BenchError::SpecFile { .. }
+            | BenchError::Io { .. }
+            | BenchError::Write(_) => 3,
             BenchError::Train(t) => match t {
                 TrainError::Config(_)
                 | TrainError::Spec(_)
                 | TrainError::Network(_)
                 | TrainError::Checkpoint(_) => 3,
-                TrainError::Backend {
-                    source:
-                        BackendError::MissingDependency { .. } | BackendError::VersionMismatch { .. },
-                    ..
-                } => 4,
+                TrainError::Backend { source, .. } if unavailable(source) => 4,
                 _ => 5,
             },
-            BenchError::NotCompiled { .. } => 4,
-            BenchError::Spec(_) | BenchError::UnknownPolicy(_) | BenchError::Io { .. } => 3,
-            BenchError::Backend(
-                BackendError::MissingDependency { .. } | BackendError::VersionMismatch { .. },
-            ) => 4,
-            BenchError::Backend(_) | BenchError::Env(_) | BenchError::Rollout(_) => 5,
+            BenchError::Backend(b) if unavailable(b) => 4,
+            BenchError::Backend(_) => 5,
+            BenchError::Eval(e) => match e {
+                EvalError::Config { .. } => 2,
+                EvalError::Registry(r) => registry_code(r),
+                EvalError::Spec(_)
+                | EvalError::Checkpoint(_)
+                | EvalError::Write(_)
+                | EvalError::Io { .. }
+                | EvalError::UnknownPolicy { .. }
+                | EvalError::EmptyRunDirectory { .. }
+                | EvalError::Csv { .. }
+                | EvalError::Plot { .. } => 3,
+                e if e.is_engine_unavailable() => 4,
+                _ => 5,
+            },
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exit_codes_follow_the_kind_of_failure() {
+        let registry = rat_eval::registry::builtin();
+        let unknown = BenchError::from(registry.parse("bullet").unwrap_err());
+        assert_eq!(unknown.exit_code(), 2);
+        let missing = BenchError::Backend(BackendError::MissingDependency {
+            backend: "pybullet".into(),
+            what: "pybullet".into(),
+            install: "scripts/setup-venv.sh".into(),
+        });
+        assert_eq!(missing.exit_code(), 4);
+        let e = BenchError::Eval(EvalError::UnknownPolicy { name: "x".into() });
+        assert_eq!(e.exit_code(), 3);
+        let e = BenchError::Eval(EvalError::Config {
+            field: "episodes",
+            value: "0".into(),
+            reason: "at least one",
+        });
+        assert_eq!(e.exit_code(), 2);
     }
 }

@@ -1,18 +1,10 @@
-//! Library behind the `rat-bench` CLI: backend selection, rollouts, step benchmarks and PPO
-//! training, usable from tests and other tools.
+//! The `rat-bench` CLI as a library: one module per command ([`cli`]), the training driver
+//! ([`train`]) and the CLI's errors with their exit codes ([`error`]). Evaluations and reports
+//! live in [`rat_eval`].
 #![warn(missing_docs)]
 
-pub mod backends;
-pub mod conformance;
-pub mod curves;
+pub mod cli;
 pub mod error;
-pub mod evaluate;
-pub mod gait;
-pub mod plot;
-pub mod report;
-pub mod run;
 pub mod train;
-pub mod transfer;
 
-pub use backends::BackendKind;
 pub use error::BenchError;

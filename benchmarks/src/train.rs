@@ -1,5 +1,5 @@
-//! `rat-bench train`: PPO training on any backend, with a progress bar, `progress.csv`,
-//! `curve.svg`, `policy.json`, checkpoints and a JSON summary.
+//! The training driver of `rat-bench train`: PPO training on any backend, with a progress bar,
+//! `progress.csv`, `curve.svg`, `policy.json`, checkpoints and a JSON summary.
 //!
 //! Everything is written into the output directory, each file atomically (temporary file, `fsync`,
 //! rename), the checkpoint first:
@@ -15,16 +15,20 @@
 //! collected (like SB3's `learn(total_timesteps)`), so the last update may overshoot.
 
 use crate::error::BenchError;
-use crate::plot::write_curve_svg;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rat_core::backend::PhysicsBackend;
+use rat_core::engine::{DynBackend, DynEngine, EngineId};
 use rat_core::error::BackendError;
+use rat_core::io::atomic_write;
 use rat_core::scene::CompiledScene;
-use rat_policies::checkpoint::{Checkpoint, atomic_write};
+use rat_core::spec::ActionSpace;
+use rat_eval::render::svg::write_curve_svg;
+use rat_policies::checkpoint::Checkpoint;
 use rat_policies::error::CheckpointError;
 use rat_policies::trainer::{ProgressRow, TrainSetup, Trainer};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// How to run a training session.
@@ -85,12 +89,12 @@ impl TrainFiles {
 /// The JSON object `rat-bench train --json` prints.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TrainSummary {
-    /// Backend name.
-    pub backend: String,
+    /// Engine (by its backend's name).
+    pub backend: EngineId,
     /// Terrain name.
     pub terrain: String,
-    /// `hierarchical` or `joint`.
-    pub action_space: String,
+    /// The action space (`hierarchical` or `joint`).
+    pub action_space: ActionSpace,
     /// Run seed.
     pub seed: u64,
     /// Parallel environments.
@@ -136,6 +140,14 @@ pub struct TrainSummary {
     pub files: TrainFiles,
 }
 
+/// The backend factory of an engine for [`train`]: every call compiles the scene (a worker's env,
+/// or an episode's randomised scene) and makes one simulation of it.
+pub fn engine_factory(
+    engine: Arc<dyn DynEngine>,
+) -> impl Fn(&CompiledScene) -> Result<DynBackend, BackendError> + Send + Sync + 'static {
+    move |scene: &CompiledScene| engine.compile(scene)?.backend()
+}
+
 /// Peak resident set size of this process in MB (`VmHWM` in `/proc/self/status`).
 pub fn peak_rss_mb() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -175,7 +187,11 @@ fn write_outputs<B: PhysicsBackend + 'static>(
         s.seed,
         s.num_envs
     );
-    write_curve_svg(&files.curve_svg, trainer.history(), &title)
+    Ok(write_curve_svg(
+        &files.curve_svg,
+        trainer.history(),
+        &title,
+    )?)
 }
 
 /// Runs (or resumes) training of `setup` with backends from `factory` as `opts` says.
@@ -184,7 +200,8 @@ fn write_outputs<B: PhysicsBackend + 'static>(
 /// [`BenchError::RunExists`] when `opts.out` already holds a checkpoint and `resume` is off,
 /// [`BenchError::NothingToResume`] when it holds none and `resume` is on,
 /// [`BenchError::Checkpoint`] for a corrupt or mismatched checkpoint, [`BenchError::Train`] when
-/// training fails, [`BenchError::Io`] / [`BenchError::Plot`] when the outputs cannot be written.
+/// training fails, [`BenchError::Io`] / [`BenchError::Write`] / [`BenchError::Eval`] (the curve)
+/// when the outputs cannot be written.
 pub fn train<B, F>(
     setup: TrainSetup,
     factory: F,
@@ -229,7 +246,7 @@ where
             });
         }
         std::fs::create_dir_all(&opts.out).map_err(|source| BenchError::Io {
-            path: opts.out.display().to_string(),
+            path: opts.out.clone(),
             source,
         })?;
         Trainer::new(setup, factory)?
@@ -273,7 +290,7 @@ where
                 let path = files.snapshot(steps);
                 if let Some(dir) = path.parent() {
                     std::fs::create_dir_all(dir).map_err(|source| BenchError::Io {
-                        path: dir.display().to_string(),
+                        path: dir.to_path_buf(),
                         source,
                     })?;
                 }
@@ -297,9 +314,9 @@ where
     let last = trainer.history().last();
     let s = trainer.setup();
     Ok(TrainSummary {
-        backend: trainer.backend_name().to_string(),
+        backend: EngineId::from_name(trainer.backend_name()),
         terrain: s.scene.terrain.name.clone(),
-        action_space: s.env_spec.action_space.name().to_string(),
+        action_space: s.env_spec.action_space,
         seed: s.seed,
         envs: s.num_envs,
         resumed: opts.resume,
@@ -336,7 +353,7 @@ pub fn load_randomization(
     path: &Path,
 ) -> Result<rat_core::randomization::DomainRandomization, BenchError> {
     let text = std::fs::read_to_string(path).map_err(|source| BenchError::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source,
     })?;
     let dr: rat_core::randomization::DomainRandomization =

@@ -2,8 +2,9 @@
 //! output files, the JSON summary, resuming a stopped run, and the errors a person can act on.
 
 use rat_bench::BenchError;
-use rat_bench::run::rollout_report;
 use rat_bench::train::{TrainOptions, TrainSummary, train};
+use rat_core::env::Env;
+use rat_core::rollout::{RolloutSummary, rollout};
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{ActionSpace, EnvSpec, Scene};
 use rat_policies::checkpoint::{Checkpoint, PolicyFile};
@@ -94,11 +95,7 @@ fn training_writes_every_output_and_a_summary() {
     );
     assert!(s.final_mean_return.is_some() && s.final_mean_distance_m.is_some());
     assert_eq!(
-        (
-            s.backend.as_str(),
-            s.terrain.as_str(),
-            s.action_space.as_str()
-        ),
+        (s.backend.name(), s.terrain.as_str(), s.action_space.name()),
         ("treadmill", "flat", "hierarchical")
     );
     let json = serde_json::to_value(&s).unwrap();
@@ -285,23 +282,16 @@ fn a_trained_policy_file_rolls_out_deterministically() {
     let mut spec = file.env_spec.clone();
     spec.episode.max_rl_steps = 200;
     let scene = CompiledScene::new(Scene::shipped("flat").unwrap(), spec).unwrap();
-    let report = |seed| {
-        let mut p = file.to_policy();
-        rollout_report(
-            Treadmill::build(&scene).unwrap(),
-            &scene,
-            &mut p,
-            "policy.json",
-            seed,
-        )
-        .unwrap()
+    let report = |seed| -> RolloutSummary {
+        let mut env = Env::new(Treadmill::build(&scene).unwrap(), &scene);
+        rollout(&mut env, &mut file.to_policy(), seed, None).unwrap()
     };
     let (a, b) = (report(0), report(0));
-    assert_eq!(a.summary.distance_m, b.summary.distance_m);
-    assert_eq!(a.summary.rl_steps, 200);
-    assert!(a.summary.truncated && a.summary.distance_m > 0.0);
+    assert_eq!(a.distance_m, b.distance_m);
+    assert_eq!(a.rl_steps, 200);
+    assert!(a.truncated && a.distance_m > 0.0);
     assert_eq!(
-        a.summary.clipped_action_components, 0,
+        a.clipped_action_components, 0,
         "the policy's actions are already in range"
     );
 }

@@ -3,11 +3,13 @@
 //! at the checkpoint), and the trained policy file rolled out deterministically.
 #![cfg(feature = "mujoco")]
 
-use rat_bench::run::rollout_report;
-use rat_bench::train::{TrainOptions, TrainSummary, train};
-use rat_bench::{BackendKind, BenchError, with_backend, with_backend_factory};
+use rat_bench::BenchError;
+use rat_bench::train::{TrainOptions, TrainSummary, engine_factory, train};
+use rat_core::engine::EngineId;
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
+use rat_eval::registry::builtin;
+use rat_eval::rollout::rollout_report;
 use rat_policies::checkpoint::{Checkpoint, PolicyFile};
 use rat_policies::{PpoConfig, TrainSetup};
 use std::path::Path;
@@ -37,8 +39,8 @@ fn run(out: &Path, max_updates: Option<u64>, resume: bool) -> Result<TrainSummar
         progress: false,
         snapshot_every: None,
     };
-    let kind = BackendKind::parse_compiled("mujoco")?;
-    with_backend_factory!(kind, |factory| train(setup(), factory, &opts))
+    let engine = builtin().get(EngineId::Mujoco)?.clone();
+    train(setup(), engine_factory(engine), &opts)
 }
 
 fn timeless(c: Checkpoint) -> Checkpoint {
@@ -51,8 +53,8 @@ fn mujoco_training_resumes_bit_identically_and_its_policy_rolls_out() -> Result<
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     let full = run(&a, None, false)?;
     assert_eq!(
-        (full.backend.as_str(), full.rl_steps, full.updates),
-        ("mujoco", 576, 3)
+        (full.backend, full.rl_steps, full.updates),
+        (EngineId::Mujoco, 576, 3)
     );
     assert!(full.physics_steps > 576 * 47 && full.peak_rss_mb.is_some());
     assert_eq!(run(&b, Some(1), false)?.rl_steps, 192);
@@ -72,17 +74,10 @@ fn mujoco_training_resumes_bit_identically_and_its_policy_rolls_out() -> Result<
     let mut spec = file.env_spec.clone();
     spec.episode.max_rl_steps = 40;
     let scene = CompiledScene::new(Scene::shipped("planks").unwrap(), spec)?;
-    let kind = BackendKind::parse_compiled("mujoco")?;
+    let compiled = builtin().compile(EngineId::Mujoco, &scene)?;
     let mut distances = vec![];
     for _ in 0..2 {
-        let mut p = file.to_policy();
-        let r = with_backend!(kind, &scene, |bk| rollout_report(
-            bk,
-            &scene,
-            &mut p,
-            "policy.json",
-            0
-        ))?;
+        let r = rollout_report(compiled.as_ref(), &mut file.to_policy(), "policy.json", 0)?;
         // The barely trained policy may fall on the planks before the 40 RL steps.
         assert!(r.summary.rl_steps == 40 || r.summary.terminated);
         distances.push((r.summary.rl_steps, r.summary.distance_m));

@@ -203,6 +203,15 @@ pub enum CheckpointError {
     },
 }
 
+impl From<rat_core::io::WriteError> for CheckpointError {
+    fn from(e: rat_core::io::WriteError) -> Self {
+        CheckpointError::Io {
+            path: e.path,
+            source: e.source,
+        }
+    }
+}
+
 /// Errors of the PPO trainer.
 #[derive(Debug, Error)]
 pub enum TrainError {

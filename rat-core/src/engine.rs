@@ -57,6 +57,7 @@
 //! ```
 
 use crate::backend::{InitialState, PhysicsBackend, SensorFrame};
+use crate::canonical::{BodySample, CanonicalScene};
 use crate::env::Env;
 use crate::error::{BackendError, RegistryError};
 use crate::leg::NUM_JOINTS;
@@ -199,6 +200,26 @@ pub trait Engine: Send + Sync + 'static {
     ) -> Result<Self::Model, BackendError> {
         let _ = base;
         self.compile(scene)
+    }
+
+    /// Builds a canonical scene (free fall, pendulum, sliding box; see
+    /// [`CanonicalBackend::simulate`](crate::canonical::CanonicalBackend::simulate)) with gravity
+    /// `gravity_mps2` (m/s^2) along `-z`, steps it at `timestep_s` (s) for `duration_s` (s) and
+    /// returns the dynamic body's state after every step, for the conformance report. `None` when
+    /// the engine does not build canonical scenes (the default): the report then has only the
+    /// twin's figures for it.
+    ///
+    /// # Errors
+    /// Inside the `Some`: [`BackendError`] if the engine cannot build or step the scene.
+    fn simulate_canonical(
+        &self,
+        scene: &CanonicalScene,
+        gravity_mps2: f64,
+        timestep_s: f64,
+        duration_s: f64,
+    ) -> Option<Result<Vec<BodySample>, BackendError>> {
+        let _ = (scene, gravity_mps2, timestep_s, duration_s);
+        None
     }
 }
 
@@ -384,6 +405,18 @@ pub trait DynEngine: Send + Sync {
     /// # Errors
     /// As [`Engine::compile`].
     fn compile(&self, scene: &CompiledScene) -> Result<Arc<dyn DynCompiled>, BackendError>;
+
+    /// A canonical scene on this engine.
+    ///
+    /// # Errors
+    /// As [`Engine::simulate_canonical`].
+    fn simulate_canonical(
+        &self,
+        scene: &CanonicalScene,
+        gravity_mps2: f64,
+        timestep_s: f64,
+        duration_s: f64,
+    ) -> Option<Result<Vec<BodySample>, BackendError>>;
 }
 
 /// The object-safe face of [`Compiled`].
@@ -421,6 +454,15 @@ impl<E: Engine + Clone> DynEngine for E {
     }
     fn compile(&self, scene: &CompiledScene) -> Result<Arc<dyn DynCompiled>, BackendError> {
         Ok(Arc::new(Compiled::new(Arc::new(self.clone()), scene)?))
+    }
+    fn simulate_canonical(
+        &self,
+        scene: &CanonicalScene,
+        gravity_mps2: f64,
+        timestep_s: f64,
+        duration_s: f64,
+    ) -> Option<Result<Vec<BodySample>, BackendError>> {
+        Engine::simulate_canonical(self, scene, gravity_mps2, timestep_s, duration_s)
     }
 }
 

@@ -15,6 +15,7 @@
 //!   cheaply) and a [`Registry`] of them;
 //! - [`env`](mod@env): the Gymnasium-style env (state eq. 12, reward eq. 13);
 //! - [`policy`], [`rollout`]: the policy trait and episode summaries;
+//! - [`io`]: atomic file writes for checkpoints and reports;
 //! - `testing` (feature `testing`): the conformance kit every backend runs.
 //!
 //! Conventions: REP 103 axes (`x` forward, `y` left, `z` up), SI units, leg order LF, RF, LH, RH.
@@ -30,6 +31,7 @@ pub mod engine;
 pub mod env;
 pub mod error;
 mod fastmath;
+pub mod io;
 pub mod kinematics;
 pub mod leg;
 pub mod mapping;

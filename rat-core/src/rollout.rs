@@ -2,11 +2,90 @@
 
 use crate::backend::PhysicsBackend;
 use crate::cluster::ClusterFilter;
-use crate::env::{Env, Termination};
-use crate::error::{PolicyError, RolloutError};
+use crate::env::{Env, Observation, Termination};
+use crate::error::{DivergenceReason, PolicyError, RolloutError};
 use crate::policy::Policy;
 use nalgebra::Vector3;
-use serde::Serialize;
+use serde::{Serialize, Serializer};
+use std::fmt;
+
+/// Why an episode ended in a terminal state, as a [`RolloutSummary`] records it.
+///
+/// Serialised (and displayed) as `"fell"` or `"diverged: <reason>"`, the strings the JSON outputs
+/// of the CLI have always carried.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EpisodeEnd {
+    /// The IMU came closer to the terrain than the fall height.
+    Fell,
+    /// The simulation diverged.
+    Diverged(DivergenceReason),
+}
+
+impl EpisodeEnd {
+    /// The reason of an env [`Termination`] (its figures, height and time, left out).
+    pub fn of(termination: &Termination) -> EpisodeEnd {
+        match termination {
+            Termination::Fell { .. } => EpisodeEnd::Fell,
+            Termination::Diverged { reason, .. } => EpisodeEnd::Diverged(reason.clone()),
+        }
+    }
+
+    /// Whether the episode ended in a fall.
+    pub fn is_fall(&self) -> bool {
+        matches!(self, EpisodeEnd::Fell)
+    }
+
+    /// Whether the simulation diverged.
+    pub fn is_divergence(&self) -> bool {
+        matches!(self, EpisodeEnd::Diverged(_))
+    }
+}
+
+impl fmt::Display for EpisodeEnd {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            EpisodeEnd::Fell => f.write_str("fell"),
+            EpisodeEnd::Diverged(reason) => write!(f, "diverged: {reason}"),
+        }
+    }
+}
+
+impl Serialize for EpisodeEnd {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+/// The filtered IMU signals of an observation: the mean velocity (m/s) and gyro (rad/s) over the
+/// last RL step's timing pool (eq. 10-11), noise and latency included, as the policy sees them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilteredImu {
+    /// Filtered IMU velocity (m/s), in the env spec's velocity frame.
+    pub velocity_mps: Vector3<f64>,
+    /// Filtered gyro in the body frame (rad/s).
+    pub gyro_radps: Vector3<f64>,
+}
+
+impl FilteredImu {
+    /// Velocity then gyro, six numbers.
+    pub fn to_array(&self) -> [f64; 6] {
+        let (v, g) = (self.velocity_mps, self.gyro_radps);
+        [v.x, v.y, v.z, g.x, g.y, g.z]
+    }
+}
+
+impl Observation {
+    /// The filtered IMU signals, the last six numbers of every observation layout (velocity 3,
+    /// gyro 3; see [`Observation`]).
+    pub fn filtered_imu(&self) -> FilteredImu {
+        let o = self.as_slice();
+        let n = o.len();
+        FilteredImu {
+            velocity_mps: Vector3::new(o[n - 6], o[n - 5], o[n - 4]),
+            gyro_radps: Vector3::new(o[n - 3], o[n - 2], o[n - 1]),
+        }
+    }
+}
 
 /// What an episode did. Distances and speeds count from the end of settling (the gait start).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -31,8 +110,9 @@ pub struct RolloutSummary {
     pub terminated: bool,
     /// Hit the time limit.
     pub truncated: bool,
-    /// `"fell"`, `"diverged: <reason>"` or `None`.
-    pub termination: Option<String>,
+    /// Why the episode terminated (`None` if it did not); serialised as `"fell"` or
+    /// `"diverged: <reason>"`.
+    pub termination: Option<EpisodeEnd>,
     /// Sum of rewards.
     pub episode_return: f64,
     /// Positive mechanical work of the servos (J).
@@ -138,10 +218,7 @@ pub fn rollout_observed<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy
         summary.trajectory.push(out.info.body_position_m);
         summary.terminated = out.terminated;
         summary.truncated = out.truncated;
-        summary.termination = out.info.termination.as_ref().map(|t| match t {
-            Termination::Fell { .. } => "fell".to_string(),
-            Termination::Diverged { reason, .. } => format!("diverged: {reason}"),
-        });
+        summary.termination = out.info.termination.as_ref().map(EpisodeEnd::of);
         obs = out.observation;
         if out.terminated || out.truncated {
             break;
@@ -156,4 +233,45 @@ pub fn rollout_observed<B: PhysicsBackend, F: ClusterFilter + Default, P: Policy
             Some(summary.mechanical_energy_j / (weight * summary.distance_m));
     }
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::testing_glide::Glide;
+    use crate::scene::CompiledScene;
+
+    #[test]
+    fn episode_ends_serialise_as_the_strings_of_the_json_outputs() {
+        let fell = serde_json::to_string(&Some(EpisodeEnd::Fell)).unwrap();
+        assert_eq!(fell, "\"fell\"");
+        let d = EpisodeEnd::Diverged(DivergenceReason::NonFinite {
+            quantity: "qpos".into(),
+        });
+        assert_eq!(
+            serde_json::to_string(&d).unwrap(),
+            "\"diverged: non-finite value in qpos\""
+        );
+        assert_eq!(serde_json::to_string(&None::<EpisodeEnd>).unwrap(), "null");
+        assert!(EpisodeEnd::Fell.is_fall() && !EpisodeEnd::Fell.is_divergence());
+        assert!(d.is_divergence() && !d.is_fall());
+        assert_eq!(
+            EpisodeEnd::of(&Termination::Fell { height_m: 0.01 }),
+            EpisodeEnd::Fell
+        );
+    }
+
+    #[test]
+    fn the_filtered_imu_is_the_tail_of_the_observation() {
+        let scene = CompiledScene::shipped("flat").unwrap();
+        let mut env = Env::new(Glide::new(scene.timestep_s(), 0.1), &scene);
+        env.reset(0).unwrap();
+        let out = env.step(&[1.0; 4]).unwrap();
+        let o = out.observation.as_slice();
+        let imu = out.observation.filtered_imu();
+        assert_eq!(imu.to_array().as_slice(), &o[o.len() - 6..]);
+        // The body glides at 0.1 m/s along x: the filtered velocity says so.
+        assert!((imu.velocity_mps.x - 0.1).abs() < 1e-12, "{imu:?}");
+        assert_eq!(imu.gyro_radps, Vector3::zeros());
+    }
 }

@@ -2,6 +2,7 @@
 //! one `mjData` of it.
 
 use crate::{MujocoBackend, MujocoModel};
+use rat_core::canonical::{BodySample, CanonicalBackend, CanonicalScene};
 use rat_core::engine::{Engine, EngineId};
 use rat_core::error::BackendError;
 use rat_core::scene::CompiledScene;
@@ -40,5 +41,20 @@ impl Engine for MujocoEngine {
         model: &Arc<MujocoModel>,
     ) -> Result<MujocoBackend, BackendError> {
         MujocoBackend::from_model(model.clone())
+    }
+
+    fn simulate_canonical(
+        &self,
+        scene: &CanonicalScene,
+        gravity_mps2: f64,
+        timestep_s: f64,
+        duration_s: f64,
+    ) -> Option<Result<Vec<BodySample>, BackendError>> {
+        Some(<MujocoBackend as CanonicalBackend>::simulate(
+            scene,
+            gravity_mps2,
+            timestep_s,
+            duration_s,
+        ))
     }
 }

@@ -88,11 +88,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .map(|p| p.y - s.trajectory[0].y)
                 .unwrap_or(0.0),
             s.passed,
-            s.termination.clone().unwrap_or_else(|| if s.truncated {
-                "time limit".into()
-            } else {
-                "-".into()
-            }),
+            s.termination
+                .as_ref()
+                .map(|t| t.to_string())
+                .unwrap_or_else(|| if s.truncated {
+                    "time limit".into()
+                } else {
+                    "-".into()
+                }),
             duty.join("/")
         );
     }

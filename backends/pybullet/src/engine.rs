@@ -1,6 +1,7 @@
 //! PyBullet as an [`Engine`]: in this process, or one worker process per simulation.
 
 use crate::{PyBulletBackend, PyBulletOptions, PyBulletWorker};
+use rat_core::canonical::{BodySample, CanonicalBackend, CanonicalScene};
 use rat_core::engine::{DynBackend, Engine, EngineId, erase};
 use rat_core::error::BackendError;
 use rat_core::scene::CompiledScene;
@@ -46,5 +47,20 @@ impl Engine for PyBulletEngine {
             Placement::InProcess => erase(PyBulletBackend::with_options(scene, self.options)?),
             Placement::Worker => erase(PyBulletWorker::with_options(scene, self.options)?),
         })
+    }
+
+    fn simulate_canonical(
+        &self,
+        scene: &CanonicalScene,
+        gravity_mps2: f64,
+        timestep_s: f64,
+        duration_s: f64,
+    ) -> Option<Result<Vec<BodySample>, BackendError>> {
+        Some(<PyBulletBackend as CanonicalBackend>::simulate(
+            scene,
+            gravity_mps2,
+            timestep_s,
+            duration_s,
+        ))
     }
 }

@@ -80,7 +80,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             r.distance_m,
             r.mean_speed_mps,
             r.passed,
-            r.termination.as_deref().unwrap_or("-"),
+            r.termination.as_ref().map_or("-".into(), |t| t.to_string()),
             t0.elapsed().as_secs_f64()
         );
         if trace {

@@ -1,6 +1,7 @@
 //! Rapier as an [`Engine`].
 
 use crate::{RapierBackend, RapierSettings};
+use rat_core::canonical::{BodySample, CanonicalBackend, CanonicalScene};
 use rat_core::engine::{Engine, EngineId};
 use rat_core::error::BackendError;
 use rat_core::scene::CompiledScene;
@@ -42,5 +43,20 @@ impl Engine for RapierEngine {
         _model: &Arc<()>,
     ) -> Result<RapierBackend, BackendError> {
         RapierBackend::with_settings(scene, self.settings)
+    }
+
+    fn simulate_canonical(
+        &self,
+        scene: &CanonicalScene,
+        gravity_mps2: f64,
+        timestep_s: f64,
+        duration_s: f64,
+    ) -> Option<Result<Vec<BodySample>, BackendError>> {
+        Some(<RapierBackend as CanonicalBackend>::simulate(
+            scene,
+            gravity_mps2,
+            timestep_s,
+            duration_s,
+        ))
     }
 }

@@ -23,7 +23,7 @@
 //!
 //! # Atomic writes
 //!
-//! [`atomic_write`] writes a temporary file in the target's directory, flushes it to disk (`fsync`),
+//! [`atomic_write`](rat_core::io::atomic_write) writes a temporary file in the target's directory, flushes it to disk (`fsync`),
 //! renames it over the target and syncs the directory: at every instant the target is either the
 //! complete old file or the complete new one, so a run killed while saving keeps its previous
 //! checkpoint.
@@ -38,10 +38,9 @@
 //!
 //! # Files
 //!
-//! `format.rs` (header, checksum, encoding), `atomic.rs` ([`atomic_write`]), `run.rs`
+//! `format.rs` (header, checksum, encoding), `run.rs`
 //! ([`Checkpoint`]), `policy_file.rs` ([`PolicyFile`]).
 
-mod atomic;
 mod format;
 mod policy_file;
 mod run;
@@ -49,13 +48,13 @@ mod run;
 pub use crate::adam::Adam;
 pub use crate::reward_norm::RewardScaler;
 pub use crate::state::{EnvState, EpisodeRecord};
-pub use atomic::atomic_write;
 pub use format::{CHECKPOINT_FORMAT, FORMAT_VERSION, POLICY_FORMAT};
 pub use policy_file::{PolicyFile, TrainingInfo};
 pub use run::Checkpoint;
 
 use crate::error::CheckpointError;
 use crate::gaussian::PolicyState;
+use rat_core::io::atomic_write;
 
 fn check_finite(what: &'static str, values: &[f64]) -> Result<(), CheckpointError> {
     match values.iter().position(|v| !v.is_finite()) {

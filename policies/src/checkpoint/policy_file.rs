@@ -51,7 +51,10 @@ impl PolicyFile {
     /// [`CheckpointError::NonFinite`] or [`CheckpointError::Io`].
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), CheckpointError> {
         check_policy(&self.policy)?;
-        atomic_write(path.as_ref(), &encode(POLICY_FORMAT, self, true))
+        Ok(atomic_write(
+            path.as_ref(),
+            &encode(POLICY_FORMAT, self, true),
+        )?)
     }
 
     /// Loads and validates a policy file.

@@ -82,7 +82,10 @@ impl Checkpoint {
             check_finite("reward scaler returns", &r.returns)?;
             check_finite("reward scaler statistics", &[r.mean, r.var, r.count])?;
         }
-        atomic_write(path.as_ref(), &encode(CHECKPOINT_FORMAT, self, false))
+        Ok(atomic_write(
+            path.as_ref(),
+            &encode(CHECKPOINT_FORMAT, self, false),
+        )?)
     }
 
     /// Loads and validates a checkpoint.

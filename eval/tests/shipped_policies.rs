@@ -5,12 +5,14 @@
 //! evaluation start noise over seeds 0..EPISODES must reach each policy's floor below.
 #![cfg(feature = "mujoco")]
 
-use rat_bench::evaluate::{EvalConfig, EvalPolicy, evaluate};
-use rat_bench::run::rollout_report;
-use rat_bench::transfer::discover_policies;
-use rat_bench::{BackendKind, BenchError, with_backend};
+use rat_core::engine::EngineId;
 use rat_core::scene::CompiledScene;
-use rat_core::spec::Scene;
+use rat_core::spec::{EnvSpec, Scene};
+use rat_eval::EvalError;
+use rat_eval::evaluate::{EvalConfig, evaluate};
+use rat_eval::policy::{PolicySource, discover_policies};
+use rat_eval::registry::builtin;
+use rat_eval::rollout::rollout_report;
 use rat_policies::PpoConfig;
 use rat_policies::checkpoint::PolicyFile;
 use std::path::{Path, PathBuf};
@@ -91,16 +93,17 @@ fn one_shipped_policy_per_terrain_trained_on_mujoco_and_flat_and_planks_on_the_o
 fn shipped_policies_walk_their_terrain_on_mujoco() {
     for &(name, terrain, min_passed, min_distance_m) in EXPECTED {
         let path = policies_dir().join(name).join("policy.json");
-        let policy = EvalPolicy::load(&path).unwrap();
+        let policy = PolicySource::load(&path).unwrap();
         let cfg = EvalConfig {
-            backend: BackendKind::parse_compiled("mujoco").unwrap(),
-            terrain: terrain.to_string(),
+            engine: EngineId::Mujoco,
+            scene: Scene::shipped(terrain).unwrap(),
+            env: EnvSpec::shipped(),
             episodes: EPISODES,
             first_seed: 0,
             rl_steps: None,
             threads: 2,
         };
-        let s = evaluate(&[policy], &cfg).unwrap().remove(0);
+        let s = evaluate(&builtin(), &[policy], &cfg).unwrap().remove(0);
         let passed = s.per_episode.iter().filter(|e| e.passed).count();
         assert!(
             passed >= min_passed && s.mean_distance_m >= min_distance_m,
@@ -124,9 +127,11 @@ fn flat_policies_of_the_other_engines_outwalk_the_trot_there() {
         ("rapier-flat", "rapier", 2.2, 2.45),
         ("pybullet-flat", "pybullet", 2.75, 2.9),
     ] {
+        let registry = builtin();
         let cfg = EvalConfig {
-            backend: BackendKind::parse_compiled(engine).unwrap(),
-            terrain: "flat".to_string(),
+            engine: registry.parse(engine).unwrap(),
+            scene: Scene::shipped("flat").unwrap(),
+            env: EnvSpec::shipped(),
             episodes: 5,
             first_seed: 0,
             rl_steps: None,
@@ -134,7 +139,8 @@ fn flat_policies_of_the_other_engines_outwalk_the_trot_there() {
         };
         let path = policies_dir().join(name).join("policy.json");
         let runs = evaluate(
-            &[EvalPolicy::trot(), EvalPolicy::load(&path).unwrap()],
+            &registry,
+            &[PolicySource::trot(), PolicySource::load(&path).unwrap()],
             &cfg,
         )
         .unwrap();
@@ -153,23 +159,18 @@ fn flat_policies_of_the_other_engines_outwalk_the_trot_there() {
 /// (seed 0, the training start noise of the policy's env spec) crosses the finish line, where the
 /// open-loop trot falls at the first planks from the same start (checked here too).
 #[test]
-fn the_planks_policy_crosses_planks_on_seed_0() -> Result<(), BenchError> {
+fn the_planks_policy_crosses_planks_on_seed_0() -> Result<(), EvalError> {
     let file = PolicyFile::load(policies_dir().join("planks/policy.json")).unwrap();
     let scene = CompiledScene::new(Scene::shipped("planks").unwrap(), file.env_spec.clone())?;
-    let kind = BackendKind::parse_compiled("mujoco").unwrap();
-    let mut policy = file.to_policy();
-    let learned = with_backend!(kind, &scene, |b| rollout_report(
-        b,
-        &scene,
-        &mut policy,
-        "planks",
-        0
-    ))?;
+    let compiled = builtin().compile(EngineId::Mujoco, &scene)?;
+    let learned = rollout_report(compiled.as_ref(), &mut file.to_policy(), "planks", 0)?;
     assert!(learned.summary.passed, "{:?}", learned.summary.termination);
-    let mut trot = rat_policies::OpenLoopTrot::default();
-    let trot = with_backend!(kind, &scene, |b| rollout_report(
-        b, &scene, &mut trot, "trot", 0
-    ))?;
+    let trot = rollout_report(
+        compiled.as_ref(),
+        &mut rat_policies::OpenLoopTrot::default(),
+        "trot",
+        0,
+    )?;
     assert!(!trot.summary.passed);
     Ok(())
 }

@@ -1,18 +1,31 @@
-//! Atomic file writes.
+//! Writing files so that a crash never leaves half of one: [`atomic_write`].
 
-use crate::error::CheckpointError;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use thiserror::Error;
 
-/// Writes `bytes` to `path` atomically: temporary file in the same directory, `fsync`, rename,
-/// directory `fsync`. The previous content of `path` survives any interruption.
+/// A file that could not be written.
+#[derive(Debug, Error)]
+#[error("{path}: {source}", path = path.display())]
+pub struct WriteError {
+    /// The file that failed: the temporary file, or the target when the rename failed.
+    pub path: PathBuf,
+    /// The OS error.
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory
+/// (`.<name>.tmp-<pid>`), `fsync`, rename over `path`, then `fsync` of the directory. At every
+/// instant `path` is either its complete old content or the complete new one, so a process killed
+/// while writing (or a full disk) leaves the previous file intact.
 ///
 /// # Errors
-/// [`CheckpointError::Io`] naming the file that failed; the temporary file is removed.
-pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
+/// [`WriteError`] naming the file that failed; the temporary file is removed.
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     let io = |p: &Path| {
         let p = p.to_path_buf();
-        move |source| CheckpointError::Io { path: p, source }
+        move |source| WriteError { path: p, source }
     };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
@@ -45,35 +58,33 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tempfile::tempdir;
 
     #[test]
     fn atomic_write_keeps_the_old_file_when_it_cannot_finish() {
-        let dir = tempdir().unwrap();
-        let p = dir.path().join("c.json");
+        let dir = std::env::temp_dir().join(format!("rat-core-io-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("c.json");
         atomic_write(&p, b"old").unwrap();
         // A stale temporary file from a killed writer does not disturb the target.
         std::fs::write(
-            dir.path()
-                .join(format!(".c.json.tmp-{}", std::process::id() + 1)),
+            dir.join(format!(".c.json.tmp-{}", std::process::id() + 1)),
             b"partial",
         )
         .unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"old");
         // Renaming over a directory fails: the old file is intact, no temporary file is left.
-        let blocked = dir.path().join("sub");
-        std::fs::create_dir(&blocked).unwrap();
+        let blocked = dir.join("sub");
+        std::fs::create_dir_all(&blocked).unwrap();
         std::fs::write(blocked.join("keep"), b"x").unwrap();
-        assert!(matches!(
-            atomic_write(&blocked, b"new"),
-            Err(CheckpointError::Io { .. })
-        ));
+        let e = atomic_write(&blocked, b"new").unwrap_err();
+        assert_eq!(e.path, blocked);
+        assert!(e.to_string().contains("sub"), "{e}");
         assert!(
-            !dir.path()
-                .join(format!(".sub.tmp-{}", std::process::id()))
+            !dir.join(format!(".sub.tmp-{}", std::process::id()))
                 .exists()
         );
         atomic_write(&p, b"new").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"new");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

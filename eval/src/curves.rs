@@ -1,5 +1,5 @@
-//! `rat-bench curves`: training curves of several runs aggregated over seeds (Fig. 8 of the paper),
-//! and the convergence figure: RL steps to reach 90 % of the final return.
+//! Training curves of several runs aggregated over seeds (Fig. 8 of the paper), and the
+//! convergence figure: RL steps to reach 90 % of the final return.
 //!
 //! Each series is a set of training directories (one per seed) of the same configuration. Their
 //! `progress.csv` rows give a metric (any numeric column: `mean_return`, `mean_distance_m`,
@@ -14,22 +14,27 @@
 //! final value of a series is the mean of its runs' final values. The steps to reach a fraction `f`
 //! of it are the first grid point at which the seed-mean curve reaches `f * final` (`None` if it
 //! never does); the same is reported per run on the run's own curve and own final value.
+//!
+//! Means and standard deviations are [`stats::mean_std`](crate::stats::mean_std) (population);
+//! [`render::tables::convergence_markdown`](crate::render::tables::convergence_markdown) and
+//! [`render::svg::lines_svg`](crate::render::svg::lines_svg) draw the results.
 
-use crate::error::BenchError;
-use crate::plot::{Series, lines_svg, write_svg};
+use crate::error::EvalError;
+use crate::render::svg::{Series, lines_svg, write_svg};
+use crate::stats::{mean, mean_std};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 /// `(step, value)` points of one column against another of a `progress.csv`.
 ///
 /// # Errors
-/// [`BenchError::Io`] if unreadable, [`BenchError::Csv`] for a missing column or a malformed value.
-pub fn read_progress(path: &Path, x_col: &str, y_col: &str) -> Result<Vec<(f64, f64)>, BenchError> {
-    let text = std::fs::read_to_string(path).map_err(|source| BenchError::Io {
-        path: path.display().to_string(),
+/// [`EvalError::Io`] if unreadable, [`EvalError::Csv`] for a missing column or a malformed value.
+pub fn read_progress(path: &Path, x_col: &str, y_col: &str) -> Result<Vec<(f64, f64)>, EvalError> {
+    let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
+        path: path.to_path_buf(),
         source,
     })?;
-    parse_progress(&text, x_col, y_col).map_err(|(line, message)| BenchError::Csv {
+    parse_progress(&text, x_col, y_col).map_err(|(line, message)| EvalError::Csv {
         path: path.to_path_buf(),
         line,
         message,
@@ -129,7 +134,8 @@ pub struct Aggregate {
 
 impl Aggregate {
     /// Aggregates `curves` (one per run, each sorted by step) onto the first curve's grid within the
-    /// range all of them cover. Empty curves are an error of the caller; they give an empty grid.
+    /// range all of them cover. No curves, or an empty one, give an empty grid (a caller's error:
+    /// [`load_series`] refuses runs without points).
     pub fn new(label: &str, runs: Vec<PathBuf>, curves: Vec<Vec<(f64, f64)>>) -> Aggregate {
         let lo = curves
             .iter()
@@ -139,24 +145,21 @@ impl Aggregate {
             .iter()
             .filter_map(|c| c.last().map(|p| p.0))
             .fold(f64::INFINITY, f64::min);
-        let empty = curves.iter().any(|c| c.is_empty());
-        let x: Vec<f64> = if empty {
-            vec![]
-        } else {
-            curves[0]
+        let x: Vec<f64> = match curves.first() {
+            Some(first) if !curves.iter().any(|c| c.is_empty()) => first
                 .iter()
                 .map(|p| p.0)
                 .filter(|&x| x >= lo && x <= hi)
-                .collect()
+                .collect(),
+            _ => vec![],
         };
-        let n = curves.len().max(1) as f64;
         let mut mean = Vec::with_capacity(x.len());
         let mut std = Vec::with_capacity(x.len());
         for &xi in &x {
             let v: Vec<f64> = curves.iter().map(|c| interpolate(c, xi)).collect();
-            let m = v.iter().sum::<f64>() / n;
+            let (m, s) = mean_std(&v);
             mean.push(m);
-            std.push((v.iter().map(|y| (y - m).powi(2)).sum::<f64>() / n).sqrt());
+            std.push(s);
         }
         let run_finals = curves
             .iter()
@@ -173,9 +176,9 @@ impl Aggregate {
         }
     }
 
-    /// Mean of the runs' final values.
+    /// Mean of the runs' final values (NaN without runs).
     pub fn final_value(&self) -> f64 {
-        self.run_finals.iter().sum::<f64>() / self.run_finals.len().max(1) as f64
+        mean(&self.run_finals)
     }
 
     /// The series for [`lines_svg`]: the mean line and a band of one standard deviation.
@@ -237,8 +240,7 @@ pub struct Convergence {
 /// The convergence figures of `agg` for `fraction` of the final value, and for an absolute
 /// `target` value if given.
 pub fn convergence(agg: &Aggregate, fraction: f64, target: Option<f64>) -> Convergence {
-    let f = agg.final_value();
-    let n = agg.run_finals.len().max(1) as f64;
+    let (f, final_std) = mean_std(&agg.run_finals);
     let mean_curve: Vec<(f64, f64)> = agg
         .x
         .iter()
@@ -251,7 +253,7 @@ pub fn convergence(agg: &Aggregate, fraction: f64, target: Option<f64>) -> Conve
         fraction,
         initial_value: agg.mean.first().copied().unwrap_or(f64::NAN),
         final_value: f,
-        final_std: (agg.run_finals.iter().map(|v| (v - f).powi(2)).sum::<f64>() / n).sqrt(),
+        final_std,
         steps_to_fraction: first_reaching(&mean_curve, fraction * f),
         run_steps_to_fraction: agg
             .run_curves
@@ -273,36 +275,15 @@ pub fn convergence(agg: &Aggregate, fraction: f64, target: Option<f64>) -> Conve
     }
 }
 
-/// One `--series LABEL=DIR[,DIR...]` argument.
-///
-/// # Errors
-/// [`BenchError::Argument`] without `=` or without directories.
-pub fn parse_series_arg(arg: &str) -> Result<(String, Vec<PathBuf>), BenchError> {
-    let bad = |m: &str| BenchError::Argument {
-        arg: "--series",
-        message: format!("`{arg}`: {m} (expected LABEL=DIR[,DIR...])"),
-    };
-    let (label, dirs) = arg.split_once('=').ok_or_else(|| bad("no `=`"))?;
-    let dirs: Vec<PathBuf> = dirs
-        .split(',')
-        .filter(|d| !d.is_empty())
-        .map(PathBuf::from)
-        .collect();
-    if label.is_empty() || dirs.is_empty() {
-        return Err(bad("empty label or no directory"));
-    }
-    Ok((label.to_string(), dirs))
-}
-
 /// Reads every run of every series.
 ///
 /// # Errors
-/// As [`read_progress`]; [`BenchError::Csv`] for a run without a single point.
+/// As [`read_progress`]; [`EvalError::Csv`] for a run without a single point.
 pub fn load_series(
     series: &[(String, Vec<PathBuf>)],
     x_col: &str,
     y_col: &str,
-) -> Result<Vec<Aggregate>, BenchError> {
+) -> Result<Vec<Aggregate>, EvalError> {
     series
         .iter()
         .map(|(label, dirs)| {
@@ -312,7 +293,7 @@ pub fn load_series(
                     let p = d.join("progress.csv");
                     let c = read_progress(&p, x_col, y_col)?;
                     if c.is_empty() {
-                        return Err(BenchError::Csv {
+                        return Err(EvalError::Csv {
                             path: p,
                             line: 1,
                             message: format!("no row with both `{x_col}` and `{y_col}`"),
@@ -329,62 +310,22 @@ pub fn load_series(
 /// Writes the chart of `aggs` to `path`.
 ///
 /// # Errors
-/// [`BenchError::Plot`] or an I/O error.
+/// [`EvalError::Plot`] or [`EvalError::Write`].
 pub fn write_chart(
     path: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
     aggs: &[Aggregate],
-) -> Result<(), BenchError> {
+) -> Result<(), EvalError> {
     let series: Vec<Series> = aggs.iter().map(Aggregate::series).collect();
     write_svg(path, lines_svg(title, x_label, y_label, &series))
-}
-
-/// A Markdown table of convergence figures.
-pub fn markdown(rows: &[Convergence], unit: &str) -> String {
-    let pct = rows.first().map(|r| r.fraction * 100.0).unwrap_or(90.0);
-    let mut s = format!(
-        "| series | runs | initial | final (mean +- std) | {unit} to {pct:.0} % of final (mean curve) | per run |\n|---|---:|---:|---:|---:|---|\n"
-    );
-    let o = |v: Option<f64>| {
-        v.map(|x| format!("{x:.0}"))
-            .unwrap_or_else(|| "not reached".into())
-    };
-    let target = rows.iter().find_map(|r| r.target);
-    if let Some(t) = target {
-        s = s.replace(
-            " | per run |\n|---|---:|---:|---:|---:|---|\n",
-            &format!(" | per run | {unit} to reach {t:.3} (mean curve) | per run |\n|---|---:|---:|---:|---:|---|---:|---|\n"),
-        );
-    }
-    for r in rows {
-        let per = |v: &[Option<f64>]| v.iter().map(|v| o(*v)).collect::<Vec<_>>().join(", ");
-        s.push_str(&format!(
-            "| {} | {} | {:.2} | {:.2} +- {:.2} | {} | {} |",
-            r.label,
-            r.runs,
-            r.initial_value,
-            r.final_value,
-            r.final_std,
-            o(r.steps_to_fraction),
-            per(&r.run_steps_to_fraction)
-        ));
-        if target.is_some() {
-            s.push_str(&format!(
-                " {} | {} |",
-                o(r.steps_to_target),
-                per(&r.run_steps_to_target)
-            ));
-        }
-        s.push('\n');
-    }
-    s
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::render::tables::convergence_markdown as markdown;
 
     const CSV: &str =
         "update,rl_steps,mean_return,pass_rate\n0,100,,\n1,200,1.0,0\n2,300,3.0,0.5\n3,400,5.0,1\n";
@@ -451,9 +392,8 @@ mod tests {
         assert_eq!(interpolate(&c, 11.0), 10.0);
         assert_eq!(first_reaching(&c, 10.0), Some(10.0));
         assert_eq!(first_reaching(&c, 11.0), None);
-        assert!(parse_series_arg("planks=a,b").unwrap().1.len() == 2);
-        assert!(parse_series_arg("planks").is_err());
-        assert!(parse_series_arg("=a").is_err());
+        let none = Aggregate::new("none", vec![], vec![]);
+        assert!(none.x.is_empty() && none.final_value().is_nan());
     }
 
     #[test]

@@ -1,8 +1,9 @@
-//! Training curves as SVG (plotters' SVG backend only: no font rasteriser, no bitmaps).
+//! SVG charts: line charts with bands, heatmaps and the training curve (plotters' SVG backend
+//! only: no font rasteriser, no bitmaps).
 
-use crate::error::BenchError;
+use crate::error::EvalError;
 use plotters::prelude::*;
-use rat_policies::checkpoint::atomic_write;
+use rat_core::io::atomic_write;
 use rat_policies::trainer::ProgressRow;
 use std::path::Path;
 
@@ -11,9 +12,9 @@ use std::path::Path;
 /// first finished episode have no point.
 ///
 /// # Errors
-/// [`BenchError::Plot`] if drawing fails, [`BenchError::Checkpoint`] (I/O) if writing fails.
-pub fn write_curve_svg(path: &Path, rows: &[ProgressRow], title: &str) -> Result<(), BenchError> {
-    let svg = curve_svg(rows, title).map_err(|message| BenchError::Plot {
+/// [`EvalError::Plot`] if drawing fails, [`EvalError::Write`] if writing fails.
+pub fn write_curve_svg(path: &Path, rows: &[ProgressRow], title: &str) -> Result<(), EvalError> {
+    let svg = curve_svg(rows, title).map_err(|message| EvalError::Plot {
         path: path.to_path_buf(),
         message,
     })?;
@@ -337,12 +338,12 @@ pub fn heatmap_svg(
     Ok(out)
 }
 
-/// Writes SVG text atomically.
+/// Writes SVG text (or the drawing error it carries) atomically to `path`.
 ///
 /// # Errors
-/// [`BenchError::Plot`] for a drawing error, [`BenchError::Checkpoint`] (I/O) for a write error.
-pub fn write_svg(path: &Path, svg: Result<String, String>) -> Result<(), BenchError> {
-    let svg = svg.map_err(|message| BenchError::Plot {
+/// [`EvalError::Plot`] for a drawing error, [`EvalError::Write`] for a write error.
+pub fn write_svg(path: &Path, svg: Result<String, String>) -> Result<(), EvalError> {
+    let svg = svg.map_err(|message| EvalError::Plot {
         path: path.to_path_buf(),
         message,
     })?;

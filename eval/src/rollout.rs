@@ -1,12 +1,11 @@
-//! Rollouts and step benchmarks, generic over the backend.
+//! One timed episode ([`rollout_report`]) and the env's cost over raw engine steps
+//! ([`bench_step`]), on any compiled engine.
 
-use crate::error::BenchError;
+use crate::error::EvalError;
 use rat_core::backend::PhysicsBackend;
-use rat_core::env::Env;
+use rat_core::engine::{DynCompiled, EngineId};
 use rat_core::policy::Policy;
 use rat_core::rollout::{RolloutSummary, rollout};
-use rat_core::scene::CompiledScene;
-
 use rat_core::timing::Stopwatch;
 use serde::Serialize;
 use std::time::Instant;
@@ -14,8 +13,8 @@ use std::time::Instant;
 /// The JSON object `rat-bench rollout --json` prints.
 #[derive(Debug, Clone, Serialize)]
 pub struct RolloutReport {
-    /// Backend name.
-    pub backend: String,
+    /// Engine.
+    pub backend: EngineId,
     /// Terrain name.
     pub terrain: String,
     /// Policy name or path.
@@ -29,25 +28,24 @@ pub struct RolloutReport {
     pub summary: RolloutSummary,
 }
 
-/// Runs one episode of `policy` on `backend` and reports it.
+/// Runs one episode of `policy` from seed `seed` on a new simulation of `compiled` (its scene's
+/// env spec, start noise included) and reports it; `policy_label` names the policy in the report.
 ///
 /// # Errors
-/// [`BenchError`] from the env, policy or backend.
-pub fn rollout_report<B: PhysicsBackend, P: Policy + ?Sized>(
-    backend: B,
-    scene: &CompiledScene,
+/// [`EvalError`] from the engine, env or policy.
+pub fn rollout_report<P: Policy + ?Sized>(
+    compiled: &dyn DynCompiled,
     policy: &mut P,
     policy_label: &str,
     seed: u64,
-) -> Result<RolloutReport, BenchError> {
-    let name = backend.name().to_string();
-    let mut env = Env::new(backend, scene);
+) -> Result<RolloutReport, EvalError> {
+    let mut env = compiled.env()?;
     let t0 = Instant::now();
     let summary = rollout(&mut env, policy, seed, None)?;
     let wall = t0.elapsed().as_secs_f64();
     Ok(RolloutReport {
-        backend: name,
-        terrain: scene.terrain().name.clone(),
+        backend: compiled.id(),
+        terrain: compiled.scene().terrain().name.clone(),
         policy: policy_label.to_string(),
         wall_seconds: wall,
         physics_steps_per_second: summary.physics_steps as f64 / wall.max(1e-12),
@@ -55,26 +53,36 @@ pub fn rollout_report<B: PhysicsBackend, P: Policy + ?Sized>(
     })
 }
 
+/// The clock a rate is measured with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Clock {
+    /// The measuring thread's CPU time (robust on a shared machine; work in other processes, such
+    /// as a PyBullet worker, is not counted). Serialised as `thread_cpu`.
+    ThreadCpu,
+}
+
 /// The JSON object `rat-bench bench-step --json` prints.
 #[derive(Debug, Clone, Serialize)]
 pub struct StepBenchReport {
-    /// Backend name.
-    pub backend: String,
+    /// Engine.
+    pub backend: EngineId,
     /// Terrain name.
     pub terrain: String,
     /// Physics steps timed in each phase.
     pub physics_steps: u64,
-    /// Bare engine steps per second ([`PhysicsBackend::raw_step`], fixed targets, no sensing).
+    /// Bare engine steps per second ([`PhysicsBackend::raw_step`], fixed targets, no sensing;
+    /// thread CPU time, see `clock`).
     pub raw_steps_per_second: f64,
-    /// Physics steps per second through the env (mapping, IK, sensing, filter, reward included).
+    /// Physics steps per second through the env (mapping, IK, sensing, filter, reward included;
+    /// thread CPU time).
     pub env_steps_per_second: f64,
     /// `raw_steps_per_second / env_steps_per_second`: 1.0 means the env costs nothing.
     pub overhead_ratio: f64,
     /// `(overhead_ratio - 1) * 100`: the env's cost over raw stepping (%).
     pub overhead_percent: f64,
-    /// The clock of the rates above: `thread_cpu` (the benchmarking thread's CPU time, robust on
-    /// a shared machine; backends stepping in another process are not counted) or `wall`.
-    pub clock: String,
+    /// The clock of the two rates above (`thread_cpu`).
+    pub clock: Clock,
     /// Bare engine steps per wall-clock second.
     pub raw_steps_per_wall_second: f64,
     /// Env physics steps per wall-clock second.
@@ -91,15 +99,17 @@ pub struct StepBenchReport {
 /// integrate the same trajectory, so the ratio measures the env's cost, not a difference in
 /// contacts.
 ///
+/// The episodes run in `compiled`'s scene; give it a large `episode.max_rl_steps` so that the
+/// time limit does not cut the rounds short.
+///
 /// # Errors
-/// [`BenchError`] from the env or backend.
-pub fn bench_step<B: PhysicsBackend>(
-    backend: B,
-    scene: &CompiledScene,
+/// [`EvalError`] from the engine or env.
+pub fn bench_step(
+    compiled: &dyn DynCompiled,
     physics_steps: u64,
-) -> Result<StepBenchReport, BenchError> {
-    let name = backend.name().to_string();
-    let mut env = Env::new(backend, scene);
+) -> Result<StepBenchReport, EvalError> {
+    let scene = compiled.scene().clone();
+    let mut env = compiled.env()?;
     let n_step = u64::from(env.physics_steps_per_step());
     let clusters = (physics_steps / n_step).max(1);
     let rounds = 16u64;
@@ -108,8 +118,7 @@ pub fn bench_step<B: PhysicsBackend>(
     let mapper = env.mapper().clone();
     let targets = (0..per_round * n_step)
         .map(|k| mapper.map(k, [1.0; 4]).map(|m| m.targets))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| BenchError::Env(e.into()))?;
+        .collect::<Result<Vec<_>, _>>()?;
     // Warm up both paths.
     env.reset(0)?;
     for _ in 0..per_round.min(20) {
@@ -148,14 +157,14 @@ pub fn bench_step<B: PhysicsBackend>(
     let raw = raw_n as f64 / raw_s.max(1e-12);
     let envr = env_n as f64 / env_s.max(1e-12);
     Ok(StepBenchReport {
-        backend: name,
+        backend: compiled.id(),
         terrain: scene.terrain().name.clone(),
         physics_steps: env_n,
         raw_steps_per_second: raw,
         env_steps_per_second: envr,
         overhead_ratio: raw / envr,
         overhead_percent: (raw / envr - 1.0) * 100.0,
-        clock: "thread_cpu".into(),
+        clock: Clock::ThreadCpu,
         raw_steps_per_wall_second: raw_n as f64 / raw_w.max(1e-12),
         env_steps_per_wall_second: env_n as f64 / env_w.max(1e-12),
     })

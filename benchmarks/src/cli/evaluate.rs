@@ -1,0 +1,77 @@
+//! `rat-bench evaluate`: deterministic evaluation of policies over seeds.
+
+use super::{SpecArgs, print_json, terrain};
+use crate::error::BenchError;
+use clap::Args;
+use rat_eval::evaluate::{EvalConfig, evaluate};
+use rat_eval::policy::expand_policies;
+use rat_eval::registry::builtin_for_threads;
+use rat_eval::render::tables::evaluation_markdown;
+
+/// Evaluate policies deterministically over seeds F..F+N with the evaluation start noise: pass
+/// and fall rates, distance, return, and the obstacle crossing time (planks, logs).
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    /// Engine.
+    #[arg(long, default_value = "mujoco")]
+    pub backend: String,
+    /// Terrain: a shipped one or a terrain file.
+    #[arg(long)]
+    pub terrain: String,
+    /// Episodes per policy (seeds F..F+N, F being --first-seed).
+    #[arg(long, default_value_t = 10)]
+    pub episodes: usize,
+    /// The first reset seed.
+    #[arg(long, default_value_t = 0)]
+    pub first_seed: u64,
+    /// RL steps per episode (default: the policy's env spec, 200).
+    #[arg(long)]
+    pub rl_steps: Option<u32>,
+    /// Worker threads (PyBullet runs one worker process per simulation with more than one).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Print JSON (with every episode) instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Robot and env spec files.
+    #[command(flatten)]
+    pub specs: SpecArgs,
+    /// `trot`, policy files, or training directories (their snapshots and final policy).
+    #[arg(required = true)]
+    pub policies: Vec<String>,
+}
+
+/// Runs the command.
+///
+/// # Errors
+/// [`BenchError`] for bad arguments, specs or policies, an unavailable engine, or a failed
+/// evaluation.
+pub fn run(a: EvaluateArgs) -> Result<(), BenchError> {
+    if a.episodes == 0 {
+        return Err(BenchError::Argument {
+            arg: "--episodes",
+            message: "must be at least 1".into(),
+        });
+    }
+    let list = expand_policies(&a.policies)?;
+    let specs = a.specs.load()?;
+    let scene = specs.scene(&terrain(&a.terrain)?);
+    specs.compile(scene.clone(), specs.env.clone())?;
+    let registry = builtin_for_threads(a.threads);
+    let cfg = EvalConfig {
+        engine: registry.parse(&a.backend)?,
+        scene,
+        env: specs.env.clone(),
+        episodes: a.episodes,
+        first_seed: a.first_seed,
+        rl_steps: a.rl_steps,
+        threads: a.threads,
+    };
+    let rows = evaluate(&registry, &list, &cfg)?;
+    if a.json {
+        print_json(&rows);
+    } else {
+        print!("{}", evaluation_markdown(&rows));
+    }
+    Ok(())
+}

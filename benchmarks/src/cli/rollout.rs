@@ -1,0 +1,93 @@
+//! `rat-bench rollout`: one episode of a policy.
+
+use super::{SpecArgs, print_json, rl_steps_u32, terrain};
+use crate::error::BenchError;
+use clap::Args;
+use rat_core::policy::Policy;
+use rat_core::spec::EnvSpec;
+use rat_eval::EvalError;
+use rat_eval::registry::builtin;
+use rat_eval::rollout::rollout_report;
+use rat_policies::OpenLoopTrot;
+use rat_policies::checkpoint::PolicyFile;
+use std::path::Path;
+
+/// Run one episode of a policy and report distance, speed and whether the terrain was passed.
+#[derive(Args, Debug)]
+pub struct RolloutArgs {
+    /// Engine (rapier, mujoco, pybullet, or another registered one).
+    #[arg(long, default_value = "rapier")]
+    pub backend: String,
+    /// Terrain: a shipped one (flat, planks, uphill, logs, stairs) or a terrain file.
+    #[arg(long, default_value = "flat")]
+    pub terrain: String,
+    /// `trot` (open-loop, a = 1) or the path of a policy file.
+    #[arg(long, default_value = "trot")]
+    pub policy: String,
+    /// RL steps (time clusters) of the episode.
+    #[arg(long, default_value_t = 200)]
+    pub rl_steps: u64,
+    /// Reset seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print one JSON object instead of a line of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Robot and env spec files.
+    #[command(flatten)]
+    pub specs: SpecArgs,
+}
+
+/// The policy of `--policy` and, for a policy file, the env spec it was trained in.
+///
+/// # Errors
+/// [`BenchError::Checkpoint`] for a bad policy file, [`EvalError::UnknownPolicy`] otherwise.
+pub fn policy_from_arg(arg: &str) -> Result<(Box<dyn Policy>, Option<EnvSpec>), BenchError> {
+    match arg {
+        "trot" => Ok((Box::new(OpenLoopTrot::default()), None)),
+        path if Path::new(path).is_file() => {
+            let file = PolicyFile::load(path)?;
+            Ok((Box::new(file.to_policy()), Some(file.env_spec)))
+        }
+        other => Err(EvalError::UnknownPolicy {
+            name: other.to_string(),
+        }
+        .into()),
+    }
+}
+
+/// Runs the command.
+///
+/// # Errors
+/// [`BenchError`] for bad arguments or specs, an unavailable engine, or a failed rollout.
+pub fn run(a: RolloutArgs) -> Result<(), BenchError> {
+    let (mut p, trained_in) = policy_from_arg(&a.policy)?;
+    let specs = a.specs.load()?;
+    let mut env_spec = trained_in.unwrap_or_else(|| specs.env.clone());
+    env_spec.episode.max_rl_steps = rl_steps_u32(a.rl_steps)?;
+    let scene = specs.compile(specs.scene(&terrain(&a.terrain)?), env_spec)?;
+    let registry = builtin();
+    let compiled = registry.compile(registry.parse(&a.backend)?, &scene)?;
+    let report = rollout_report(compiled.as_ref(), p.as_mut(), &a.policy, a.seed)?;
+    if a.json {
+        print_json(&report);
+    } else {
+        let s = &report.summary;
+        let ended = match &s.termination {
+            Some(t) => t.to_string(),
+            None if s.truncated => "time limit".into(),
+            None => "running".into(),
+        };
+        println!(
+            "{} on {} with {}: {:.3} m in {:.2} s ({:.3} m/s), passed: {}, {ended}",
+            report.backend,
+            report.terrain,
+            report.policy,
+            s.distance_m,
+            s.sim_seconds,
+            s.mean_speed_mps,
+            s.passed,
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,81 @@
+//! `rat-bench transfer`: the cross-engine transfer report.
+
+use super::{SpecArgs, print_json, terrains};
+use crate::error::BenchError;
+use clap::Args;
+use rat_eval::policy::{PolicySource, discover_policies};
+use rat_eval::registry::builtin_for_threads;
+use rat_eval::transfer::{self, TransferConfig};
+use std::path::{Path, PathBuf};
+
+/// Evaluate every policy (and the trot) on every engine and terrain; write the transfer report.
+#[derive(Args, Debug)]
+pub struct TransferArgs {
+    /// Directory of policy files (`*.json` or `*/policy.json`).
+    #[arg(long, default_value = "models/policies")]
+    pub policies: PathBuf,
+    /// Engines (comma-separated, or `all` for every compiled one).
+    #[arg(long, default_value = "all")]
+    pub backends: String,
+    /// Terrains (comma-separated shipped names or terrain files, or `all` for the shipped ones).
+    #[arg(long, default_value = "all")]
+    pub terrains: String,
+    /// Episodes per policy, engine and terrain (seeds 0..N with the evaluation start noise).
+    #[arg(long, default_value_t = 10)]
+    pub episodes: usize,
+    /// Leave the open-loop trot out.
+    #[arg(long)]
+    pub no_trot: bool,
+    /// Worker threads (PyBullet runs one worker process per simulation with more than one).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Output directory (report.md, report.json, SVG plots).
+    #[arg(long, default_value = "reports/transfer")]
+    pub out: PathBuf,
+    /// Print the JSON report on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Robot and env spec files.
+    #[command(flatten)]
+    pub specs: SpecArgs,
+}
+
+/// Runs the command.
+///
+/// # Errors
+/// [`BenchError`] for bad arguments, specs or policies, an unavailable engine, a failed
+/// evaluation or an unwritable report.
+pub fn run(a: TransferArgs) -> Result<(), BenchError> {
+    let registry = builtin_for_threads(a.threads);
+    let engines = registry.parse_list(&a.backends)?;
+    let specs = a.specs.load()?.report(terrains(&a.terrains)?)?;
+    let mut policies = vec![];
+    if !a.no_trot {
+        policies.push(PolicySource::trot());
+    }
+    if a.policies.is_dir() {
+        policies.extend(discover_policies(&a.policies)?);
+    } else if a.policies != Path::new("models/policies") {
+        return Err(BenchError::Argument {
+            arg: "--policies",
+            message: format!("{} is not a directory", a.policies.display()),
+        });
+    }
+    let cfg = TransferConfig {
+        policies,
+        engines,
+        specs,
+        episodes: a.episodes,
+        rl_steps: None,
+        threads: a.threads,
+    };
+    let evaluation = transfer::evaluate(&registry, &cfg)?;
+    transfer::render::write(&a.out, &evaluation, &cfg)?;
+    if a.json {
+        print_json(&evaluation.report);
+    } else {
+        print!("{}", transfer::render::markdown(&evaluation.report));
+        eprintln!("rat-bench: transfer report written to {}", a.out.display());
+    }
+    Ok(())
+}
