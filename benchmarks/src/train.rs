@@ -1,5 +1,5 @@
-//! `rat-bench train`: PPO training on any backend, with a progress bar, `progress.csv`,
-//! `curve.svg`, `policy.json`, checkpoints and a JSON summary.
+//! The training driver of `rat-bench train`: PPO training on any backend, with a progress bar,
+//! `progress.csv`, `curve.svg`, `policy.json`, checkpoints and a JSON summary.
 //!
 //! Everything is written into the output directory, each file atomically (temporary file, `fsync`,
 //! rename), the checkpoint first:
@@ -15,11 +15,13 @@
 //! collected (like SB3's `learn(total_timesteps)`), so the last update may overshoot.
 
 use crate::error::BenchError;
-use crate::plot::write_curve_svg;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rat_core::backend::PhysicsBackend;
-use rat_core::engine::Engine;
-use rat_policies::checkpoint::{Checkpoint, atomic_write};
+use rat_core::engine::{Engine, EngineId};
+use rat_core::spec::ActionSpace;
+use rat_core::io::atomic_write;
+use rat_eval::render::svg::write_curve_svg;
+use rat_policies::checkpoint::Checkpoint;
 use rat_policies::error::CheckpointError;
 use rat_policies::trainer::{ProgressRow, TrainSetup, Trainer};
 use serde::Serialize;
@@ -85,12 +87,12 @@ impl TrainFiles {
 /// The JSON object `rat-bench train --json` prints.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TrainSummary {
-    /// Backend name.
-    pub backend: String,
+    /// Engine (by its backend's name).
+    pub backend: EngineId,
     /// Terrain name.
     pub terrain: String,
-    /// `hierarchical` or `joint`.
-    pub action_space: String,
+    /// The action space (`hierarchical` or `joint`).
+    pub action_space: ActionSpace,
     /// Run seed.
     pub seed: u64,
     /// Parallel environments.
@@ -175,7 +177,11 @@ fn write_outputs<B: PhysicsBackend + 'static>(
         s.seed,
         s.num_envs
     );
-    write_curve_svg(&files.curve_svg, trainer.history(), &title)
+    Ok(write_curve_svg(
+        &files.curve_svg,
+        trainer.history(),
+        &title,
+    )?)
 }
 
 /// Runs (or resumes) training of `setup` on `engine` as `opts` says.
@@ -184,7 +190,8 @@ fn write_outputs<B: PhysicsBackend + 'static>(
 /// [`BenchError::RunExists`] when `opts.out` already holds a checkpoint and `resume` is off,
 /// [`BenchError::NothingToResume`] when it holds none and `resume` is on,
 /// [`BenchError::Checkpoint`] for a corrupt or mismatched checkpoint, [`BenchError::Train`] when
-/// training fails, [`BenchError::Io`] / [`BenchError::Plot`] when the outputs cannot be written.
+/// training fails, [`BenchError::Io`] / [`BenchError::Write`] / [`BenchError::Eval`] (the curve)
+/// when the outputs cannot be written.
 pub fn train<E: Engine>(
     setup: TrainSetup,
     engine: Arc<E>,
@@ -225,7 +232,7 @@ pub fn train<E: Engine>(
             });
         }
         std::fs::create_dir_all(&opts.out).map_err(|source| BenchError::Io {
-            path: opts.out.display().to_string(),
+            path: opts.out.clone(),
             source,
         })?;
         Trainer::new(setup, engine)?
@@ -269,7 +276,7 @@ pub fn train<E: Engine>(
                 let path = files.snapshot(steps);
                 if let Some(dir) = path.parent() {
                     std::fs::create_dir_all(dir).map_err(|source| BenchError::Io {
-                        path: dir.display().to_string(),
+                        path: dir.to_path_buf(),
                         source,
                     })?;
                 }
@@ -293,9 +300,9 @@ pub fn train<E: Engine>(
     let last = trainer.history().last();
     let s = trainer.setup();
     Ok(TrainSummary {
-        backend: trainer.backend_name().to_string(),
+        backend: EngineId::from_name(trainer.backend_name()),
         terrain: s.scene.terrain.name.clone(),
-        action_space: s.env_spec.action_space.name().to_string(),
+        action_space: s.env_spec.action_space,
         seed: s.seed,
         envs: s.num_envs,
         resumed: opts.resume,
@@ -332,7 +339,7 @@ pub fn load_randomization(
     path: &Path,
 ) -> Result<rat_core::randomization::DomainRandomization, BenchError> {
     let text = std::fs::read_to_string(path).map_err(|source| BenchError::Io {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         source,
     })?;
     let dr: rat_core::randomization::DomainRandomization =

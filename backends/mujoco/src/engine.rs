@@ -17,6 +17,7 @@
 //! (`cargo bench -p rat-mujoco --bench step -- engine`: compile 3.2-3.7 ms, instantiate 52 µs).
 
 use crate::{MujocoBackend, MujocoModel};
+use rat_core::canonical::{BodySample, CanonicalBackend, CanonicalScene};
 use rat_core::engine::{Engine, EngineId};
 use rat_core::error::BackendError;
 use rat_core::scene::CompiledScene;
@@ -55,5 +56,20 @@ impl Engine for MujocoEngine {
         model: &Arc<MujocoModel>,
     ) -> Result<MujocoBackend, BackendError> {
         MujocoBackend::from_model(model.clone())
+    }
+
+    fn simulate_canonical(
+        &self,
+        scene: &CanonicalScene,
+        gravity_mps2: f64,
+        timestep_s: f64,
+        duration_s: f64,
+    ) -> Option<Result<Vec<BodySample>, BackendError>> {
+        Some(<MujocoBackend as CanonicalBackend>::simulate(
+            scene,
+            gravity_mps2,
+            timestep_s,
+            duration_s,
+        ))
     }
 }

@@ -4,6 +4,7 @@
 //! pipe.
 
 use crate::{PyBulletBackend, PyBulletModel, PyBulletOptions, PyBulletWorker};
+use rat_core::canonical::{BodySample, CanonicalBackend, CanonicalScene};
 use rat_core::engine::{DynBackend, Engine, EngineId, erase};
 use rat_core::error::BackendError;
 use rat_core::scene::CompiledScene;
@@ -60,5 +61,20 @@ impl Engine for PyBulletEngine {
             Placement::InProcess => erase(PyBulletBackend::from_model(model.clone())?),
             Placement::Worker => erase(PyBulletWorker::from_model(model)?),
         })
+    }
+
+    fn simulate_canonical(
+        &self,
+        scene: &CanonicalScene,
+        gravity_mps2: f64,
+        timestep_s: f64,
+        duration_s: f64,
+    ) -> Option<Result<Vec<BodySample>, BackendError>> {
+        Some(<PyBulletBackend as CanonicalBackend>::simulate(
+            scene,
+            gravity_mps2,
+            timestep_s,
+            duration_s,
+        ))
     }
 }

@@ -3,6 +3,7 @@
 //! base model instead of building the world again.
 
 use crate::{RapierBackend, RapierModel, RapierSettings};
+use rat_core::canonical::{BodySample, CanonicalBackend, CanonicalScene};
 use rat_core::engine::{Engine, EngineId};
 use rat_core::error::BackendError;
 use rat_core::scene::CompiledScene;
@@ -67,5 +68,20 @@ impl Engine for RapierEngine {
             Some(patched) => patched,
             None => self.compile(scene),
         }
+    }
+
+    fn simulate_canonical(
+        &self,
+        scene: &CanonicalScene,
+        gravity_mps2: f64,
+        timestep_s: f64,
+        duration_s: f64,
+    ) -> Option<Result<Vec<BodySample>, BackendError>> {
+        Some(<RapierBackend as CanonicalBackend>::simulate(
+            scene,
+            gravity_mps2,
+            timestep_s,
+            duration_s,
+        ))
     }
 }
