@@ -65,12 +65,12 @@
 #![warn(missing_docs)]
 
 pub use rat_core as core;
+pub use rat_core::nalgebra;
 /// The backend conformance and canonical-scene kits (feature `testing`): [`rat_core::testing`].
 #[cfg(feature = "testing")]
 pub use rat_core::testing;
 /// Evaluation, statistics, crossings, reports and the engine registry: [`rat_eval`].
 pub use rat_eval as eval;
-pub use rat_core::nalgebra;
 /// Policies: the open-loop trot, the Gaussian MLP policy, the PPO trainer.
 pub use rat_policies as policies;
 

@@ -59,7 +59,9 @@ fn run(command: Command) -> Result<(), BenchError> {
             let written = rat_mujoco::export::write_shipped(&dir).map_err(|e| match e {
                 rat_mujoco::export::ExportError::Spec(e) => BenchError::Spec(e),
                 rat_mujoco::export::ExportError::Model(e) => BenchError::Backend(e),
-                rat_mujoco::export::ExportError::Io { path, source } => BenchError::Io { path, source },
+                rat_mujoco::export::ExportError::Io { path, source } => {
+                    BenchError::Io { path, source }
+                }
             })?;
             for path in written {
                 println!("{}", path.display());

@@ -107,7 +107,7 @@ pub fn cells(cfg: &TransferConfig) -> Vec<CellKey> {
 }
 
 /// The scene of every policy on every terrain: `[policy][terrain]` (see
-/// [`episode_scene`](crate::evaluate::episode_scene)).
+/// [`episode_scene`]).
 ///
 /// # Errors
 /// [`EvalError::Spec`] for invalid specs.

@@ -74,13 +74,19 @@ fn evaluate_runs_a_shipped_policy_on_the_registered_engine() {
             rl_steps: Some(40),
             threads: 2,
         };
-        evaluate(&registry, std::slice::from_ref(&policy), &cfg).unwrap().remove(0)
+        evaluate(&registry, std::slice::from_ref(&policy), &cfg)
+            .unwrap()
+            .remove(0)
     };
     let counted = run(COUNTING);
     assert_eq!(counted.backend, COUNTING);
     assert_eq!(counted.per_episode.len(), 2);
     // 40 time clusters (3.76 s) of the trained flat gait: it walks, and stays up.
-    assert!(counted.mean_distance_m > 0.1, "{} m", counted.mean_distance_m);
+    assert!(
+        counted.mean_distance_m > 0.1,
+        "{} m",
+        counted.mean_distance_m
+    );
     assert_eq!(counted.fall_rate, 0.0);
     // Per episode: 500 settling steps after the reset and 40 clusters of 47 steps.
     assert_eq!(engine.physics_steps(), 2 * (500 + 40 * 47));
