@@ -86,12 +86,19 @@ fn env_step(c: &mut Criterion) {
         ..SensorFrame::default()
     };
     let mut spec = EnvSpec::shipped();
-    spec.episode.max_rl_steps = u32::MAX;
+    spec.episode.max_rl_steps = rat_core::limits::MAX_RL_STEPS;
     let scene = CompiledScene::new(Scene::shipped("flat").unwrap(), spec).unwrap();
     let mut env = Env::new(Null { t: 0.0, frame }, &scene);
     env.reset(0).unwrap();
     c.bench_function("env_step_null_backend_47_physics_steps", |b| {
-        b.iter(|| black_box(env.step(black_box(&[1.0; 4])).unwrap().reward))
+        b.iter(|| {
+            let out = env.step(black_box(&[1.0; 4])).unwrap();
+            // Episodes are bounded (rat_core::limits::MAX_RL_STEPS): start another at the end.
+            if out.truncated || out.terminated {
+                env.reset(0).unwrap();
+            }
+            black_box(out.reward)
+        })
     });
 }
 

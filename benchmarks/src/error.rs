@@ -1,4 +1,4 @@
-//! Errors of the CLI, each with an exit code a script can act on.
+//! Errors of the CLI, each with an exit code a script can act on ([`ExitStatus`]).
 
 use rat_core::error::{BackendError, RegistryError, SpecError};
 use rat_core::io::WriteError;
@@ -6,6 +6,76 @@ use rat_eval::EvalError;
 use rat_policies::error::{CheckpointError, ConfigError, TrainError};
 use std::path::PathBuf;
 use thiserror::Error;
+
+/// The exit codes of `rat-bench`, one per class of failure (listed by `rat-bench --help`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum ExitStatus {
+    /// The command did what it was asked.
+    Success = 0,
+    /// A bad command line: an unknown option or engine, a value out of range, `--resume` without
+    /// a run, a run that exists without `--resume`.
+    Usage = 2,
+    /// A bad input file: a spec, PPO or randomisation config, policy file or checkpoint that is
+    /// unreadable, malformed, out of range or from another run.
+    Input = 3,
+    /// An engine that is not compiled into this build, or whose library is missing.
+    EngineUnavailable = 4,
+    /// The run failed: a simulation or the training diverged, a worker died.
+    Runtime = 5,
+    /// An output could not be written: stdout or stderr, `--out` (unwritable, full, or locked by
+    /// another running `rat-bench`), a report or checkpoint file.
+    Output = 6,
+    /// Interrupted by SIGINT or SIGTERM; `train` wrote a final checkpoint first (continue with
+    /// `--resume`).
+    Interrupted = 7,
+}
+
+impl ExitStatus {
+    /// Every status, in code order.
+    pub const ALL: [ExitStatus; 7] = [
+        ExitStatus::Success,
+        ExitStatus::Usage,
+        ExitStatus::Input,
+        ExitStatus::EngineUnavailable,
+        ExitStatus::Runtime,
+        ExitStatus::Output,
+        ExitStatus::Interrupted,
+    ];
+
+    /// The process exit code.
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// A few words for `--help`.
+    pub fn meaning(self) -> &'static str {
+        match self {
+            ExitStatus::Success => "success",
+            ExitStatus::Usage => "bad command line (option, engine, value out of range)",
+            ExitStatus::Input => {
+                "bad input file (spec, PPO/randomisation config, policy, checkpoint)"
+            }
+            ExitStatus::EngineUnavailable => {
+                "engine unavailable (not compiled in, or its library missing)"
+            }
+            ExitStatus::Runtime => "run failed (divergence, dead worker)",
+            ExitStatus::Output => "output not writable (stdout/stderr, --out full or locked)",
+            ExitStatus::Interrupted => {
+                "interrupted by SIGINT/SIGTERM (train: final checkpoint written, --resume continues)"
+            }
+        }
+    }
+
+    /// The exit-code table of `--help`.
+    pub fn help() -> String {
+        let mut s = String::from("Exit codes:\n");
+        for e in Self::ALL {
+            s.push_str(&format!("  {}  {}\n", e.code(), e.meaning()));
+        }
+        s
+    }
+}
 
 /// A CLI failure.
 #[derive(Debug, Error)]
@@ -27,6 +97,15 @@ pub enum BenchError {
         /// What is wrong, with the field.
         #[source]
         source: SpecError,
+    },
+    /// A PPO configuration file given on the command line (`--config`) has a field out of range.
+    #[error("{path}: {source}", path = path.display())]
+    ConfigFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with the field, the value and the range.
+        #[source]
+        source: ConfigError,
     },
     /// The backend failed.
     #[error(transparent)]
@@ -72,6 +151,46 @@ pub enum BenchError {
         /// Its checkpoint.
         checkpoint: PathBuf,
     },
+    /// Writing to stdout or stderr failed (a closed pipe, a full disk).
+    #[error("cannot write to {stream}: {source}")]
+    Output {
+        /// `"stdout"` or `"stderr"`.
+        stream: &'static str,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The output directory cannot be created or written.
+    #[error("--out {path} is not writable: {source}", path = path.display())]
+    OutDir {
+        /// The directory.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Another running `rat-bench` holds the output directory.
+    #[error(
+        "--out {dir} is in use by rat-bench process {pid} (lock file {lock}); wait for it or choose another --out",
+        dir = dir.display(),
+        lock = lock.display()
+    )]
+    OutLocked {
+        /// The directory.
+        dir: PathBuf,
+        /// The lock file.
+        lock: PathBuf,
+        /// The process holding it.
+        pid: u32,
+    },
+    /// SIGINT or SIGTERM stopped the command (training wrote a final checkpoint first).
+    #[error("interrupted by {signal}: {what}")]
+    Interrupted {
+        /// `"SIGINT"` or `"SIGTERM"`.
+        signal: &'static str,
+        /// What was saved, and how to continue.
+        what: String,
+    },
     /// `train --resume` into a directory without a checkpoint.
     #[error(
         "nothing to resume: {checkpoint} does not exist; run without --resume to start training in {dir}",
@@ -104,20 +223,38 @@ fn registry_code(r: &RegistryError) -> i32 {
 }
 
 impl BenchError {
-    /// Process exit code: 2 usage, 3 spec/config/policy/checkpoint/file, 4 engine unavailable
-    /// (not compiled in, or its library missing), 5 runtime failure.
+    /// The class of the failure ([`ExitStatus`]).
+    pub fn status(&self) -> ExitStatus {
+        match self.exit_code() {
+            2 => ExitStatus::Usage,
+            3 => ExitStatus::Input,
+            4 => ExitStatus::EngineUnavailable,
+            6 => ExitStatus::Output,
+            7 => ExitStatus::Interrupted,
+            _ => ExitStatus::Runtime,
+        }
+    }
+
+    /// Process exit code ([`ExitStatus`]): 2 usage, 3 bad input file, 4 engine unavailable
+    /// (not compiled in, or its library missing), 5 runtime failure, 6 output not writable,
+    /// 7 interrupted.
     pub fn exit_code(&self) -> i32 {
         match self {
+            BenchError::Output { .. }
+            | BenchError::OutDir { .. }
+            | BenchError::OutLocked { .. }
+            | BenchError::Write(_) => 6,
+            BenchError::Interrupted { .. } => 7,
             BenchError::Argument { .. }
             | BenchError::RunExists { .. }
             | BenchError::NothingToResume { .. } => 2,
             BenchError::Registry(r) => registry_code(r),
             BenchError::Config(_)
+            | BenchError::ConfigFile { .. }
             | BenchError::Checkpoint(_)
             | BenchError::Spec(_)
             | BenchError::SpecFile { .. }
-            | BenchError::Io { .. }
-            | BenchError::Write(_) => 3,
+            | BenchError::Io { .. } => 3,
             BenchError::Train(t) => match t {
                 TrainError::Config(_)
                 | TrainError::Spec(_)
@@ -131,9 +268,9 @@ impl BenchError {
             BenchError::Eval(e) => match e {
                 EvalError::Config { .. } => 2,
                 EvalError::Registry(r) => registry_code(r),
+                EvalError::Write(_) => 6,
                 EvalError::Spec(_)
                 | EvalError::Checkpoint(_)
-                | EvalError::Write(_)
                 | EvalError::Io { .. }
                 | EvalError::UnknownPolicy { .. }
                 | EvalError::EmptyRunDirectory { .. }
@@ -161,6 +298,17 @@ mod tests {
             install: "scripts/setup-venv.sh".into(),
         });
         assert_eq!(missing.exit_code(), 4);
+        let codes: Vec<u8> = ExitStatus::ALL.iter().map(|s| s.code()).collect();
+        assert_eq!(codes, [0, 2, 3, 4, 5, 6, 7]);
+        let help = ExitStatus::help();
+        for s in ExitStatus::ALL {
+            assert!(help.contains(&format!("  {}  {}", s.code(), s.meaning())));
+        }
+        let e = BenchError::Output {
+            stream: "stdout",
+            source: std::io::Error::from_raw_os_error(28),
+        };
+        assert_eq!((e.exit_code(), e.status()), (6, ExitStatus::Output));
         let e = BenchError::Eval(EvalError::UnknownPolicy { name: "x".into() });
         assert_eq!(e.exit_code(), 3);
         let e = BenchError::Eval(EvalError::Config {

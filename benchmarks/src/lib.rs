@@ -5,6 +5,9 @@
 
 pub mod cli;
 pub mod error;
+pub mod lock;
+pub mod output;
+pub mod signal;
 pub mod train;
 
 pub use error::BenchError;

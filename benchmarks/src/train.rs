@@ -18,8 +18,8 @@ use crate::error::BenchError;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rat_core::backend::PhysicsBackend;
 use rat_core::engine::{Engine, EngineId};
-use rat_core::spec::ActionSpace;
 use rat_core::io::atomic_write;
+use rat_core::spec::ActionSpace;
 use rat_eval::render::svg::write_curve_svg;
 use rat_policies::checkpoint::Checkpoint;
 use rat_policies::error::CheckpointError;
@@ -162,8 +162,18 @@ fn write_outputs<B: PhysicsBackend + 'static>(
     trainer: &Trainer<B>,
     files: &TrainFiles,
 ) -> Result<(), BenchError> {
-    trainer.checkpoint().save(&files.checkpoint)?;
-    trainer.policy_file().save(&files.policy)?;
+    // A failed write is an output failure (exit code 6), not a bad input.
+    let written = |e: CheckpointError| match e {
+        CheckpointError::Io { path, source } => {
+            BenchError::Write(rat_core::io::WriteError { path, source })
+        }
+        e => BenchError::Checkpoint(e),
+    };
+    trainer
+        .checkpoint()
+        .save(&files.checkpoint)
+        .map_err(written)?;
+    trainer.policy_file().save(&files.policy).map_err(written)?;
     atomic_write(
         &files.progress_csv,
         progress_csv(trainer.history()).as_bytes(),
@@ -190,7 +200,8 @@ fn write_outputs<B: PhysicsBackend + 'static>(
 /// [`BenchError::RunExists`] when `opts.out` already holds a checkpoint and `resume` is off,
 /// [`BenchError::NothingToResume`] when it holds none and `resume` is on,
 /// [`BenchError::Checkpoint`] for a corrupt or mismatched checkpoint, [`BenchError::Train`] when
-/// training fails, [`BenchError::Io`] / [`BenchError::Write`] / [`BenchError::Eval`] (the curve)
+/// training fails, [`BenchError::Interrupted`] after SIGINT/SIGTERM (once
+/// [`signal::install`](crate::signal::install)ed; the final checkpoint is written first), [`BenchError::Io`] / [`BenchError::Write`] / [`BenchError::Eval`] (the curve)
 /// when the outputs cannot be written.
 pub fn train<E: Engine>(
     setup: TrainSetup,
@@ -231,7 +242,7 @@ pub fn train<E: Engine>(
                 checkpoint: files.checkpoint.clone(),
             });
         }
-        std::fs::create_dir_all(&opts.out).map_err(|source| BenchError::Io {
+        std::fs::create_dir_all(&opts.out).map_err(|source| BenchError::OutDir {
             path: opts.out.clone(),
             source,
         })?;
@@ -290,6 +301,22 @@ pub fn train<E: Engine>(
             write_outputs(&trainer, &files)?;
             dirty = false;
         }
+        if let Some(signal) = crate::signal::requested() {
+            if dirty {
+                write_outputs(&trainer, &files)?;
+            }
+            bar.finish_and_clear();
+            let c = trainer.counters();
+            return Err(BenchError::Interrupted {
+                signal,
+                what: format!(
+                    "final checkpoint written to {} after {} RL steps ({} updates); run the same command with --resume to continue",
+                    files.checkpoint.display(),
+                    c.rl_steps,
+                    c.updates
+                ),
+            });
+        }
     }
     if dirty {
         write_outputs(&trainer, &files)?;
@@ -332,12 +359,23 @@ pub fn train<E: Engine>(
 /// nothing) and checks them.
 ///
 /// # Errors
-/// [`BenchError::Io`] if the file cannot be read, [`BenchError::Argument`] if it is not valid TOML
-/// for the ranges (unknown fields included), [`BenchError::Spec`] for an empty, negative or
-/// non-finite range.
+/// [`BenchError::Io`] if the file cannot be read (or is larger than
+/// [`MAX_SPEC_FILE_BYTES`](rat_core::limits::MAX_SPEC_FILE_BYTES)), [`BenchError::Argument`] if it
+/// is not valid TOML for the ranges (unknown fields included), [`BenchError::SpecFile`] for a
+/// range that is empty, non-finite or outside
+/// [`RANDOMIZATION_BOUNDS`](rat_core::limits::RANDOMIZATION_BOUNDS).
 pub fn load_randomization(
     path: &Path,
 ) -> Result<rat_core::randomization::DomainRandomization, BenchError> {
+    if let Some(bytes) =
+        rat_core::limits::file_size_over(path, rat_core::limits::MAX_SPEC_FILE_BYTES)
+    {
+        return Err(BenchError::Spec(rat_core::error::SpecError::TooLarge {
+            path: path.to_path_buf(),
+            bytes,
+            limit: rat_core::limits::MAX_SPEC_FILE_BYTES,
+        }));
+    }
     let text = std::fs::read_to_string(path).map_err(|source| BenchError::Io {
         path: path.to_path_buf(),
         source,
@@ -347,7 +385,10 @@ pub fn load_randomization(
             arg: "--randomization",
             message: format!("{}: {e}", path.display()),
         })?;
-    dr.validate()?;
+    dr.validate().map_err(|source| BenchError::SpecFile {
+        path: path.to_path_buf(),
+        source,
+    })?;
     Ok(dr)
 }
 
@@ -372,7 +413,10 @@ mod tests {
             other => panic!("{other:?}"),
         }
         std::fs::write(&bad, "kp_scale = { low = 1.3, high = 0.7 }\n").unwrap();
-        assert!(matches!(load_randomization(&bad), Err(BenchError::Spec(_))));
+        assert!(matches!(
+            load_randomization(&bad),
+            Err(BenchError::SpecFile { .. })
+        ));
         assert!(matches!(
             load_randomization(&dir.path().join("missing.toml")),
             Err(BenchError::Io { .. })

@@ -46,7 +46,7 @@ pub enum EvalError {
     },
     /// A policy argument that is neither `trot` nor an existing policy file or training directory.
     #[error(
-        "unknown policy `{name}`: use `trot`, the path of a policy file, or a training directory"
+        "policy `{name}` not found: no file or directory of that name (use `trot`, the path of a policy file, or a training directory)"
     )]
     UnknownPolicy {
         /// The argument given.
@@ -54,7 +54,7 @@ pub enum EvalError {
     },
     /// A training directory without `policy.json` and without `snapshots/*.json`.
     #[error(
-        "unknown policy `{dir}` (a directory without policy.json or snapshots/*.json)",
+        "{dir} is a directory but not a training run: it holds no policy.json and no snapshots/*.json",
         dir = dir.display()
     )]
     EmptyRunDirectory {

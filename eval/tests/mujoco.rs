@@ -30,7 +30,7 @@ fn rollout_report_runs_the_mujoco_trot() -> Result<(), EvalError> {
 #[test]
 fn bench_step_reports_both_rates() -> Result<(), EvalError> {
     let mut spec = EnvSpec::shipped();
-    spec.episode.max_rl_steps = u32::MAX;
+    spec.episode.max_rl_steps = rat_core::limits::MAX_RL_STEPS;
     let scene = CompiledScene::new(Scene::shipped("flat")?, spec)?;
     let compiled = builtin().compile(EngineId::Mujoco, &scene)?;
     let r = bench_step(compiled.as_ref(), 2_000)?;

@@ -38,7 +38,7 @@ fn rollout_report_runs_the_trot_on_rapier() -> Result<(), EvalError> {
 #[test]
 fn bench_step_reports_consistent_rates() -> Result<(), EvalError> {
     let mut spec = EnvSpec::shipped();
-    spec.episode.max_rl_steps = u32::MAX;
+    spec.episode.max_rl_steps = rat_core::limits::MAX_RL_STEPS;
     let scene = CompiledScene::new(Scene::shipped("flat")?, spec)?;
     let compiled = builtin().compile(EngineId::Rapier, &scene)?;
     let r = bench_step(compiled.as_ref(), 3000)?;

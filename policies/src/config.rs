@@ -217,6 +217,16 @@ impl PpoConfig {
     /// [`ConfigError::Io`] if unreadable, otherwise as [`from_toml_str`](Self::from_toml_str).
     pub fn load(path: impl AsRef<Path>) -> Result<PpoConfig, ConfigError> {
         let path = path.as_ref();
+        let limit = rat_core::limits::MAX_SPEC_FILE_BYTES;
+        if let Some(bytes) = rat_core::limits::file_size_over(path, limit) {
+            return Err(ConfigError::Io {
+                path: path.to_path_buf(),
+                source: std::io::Error::new(
+                    std::io::ErrorKind::FileTooLarge,
+                    format!("{bytes} bytes; a PPO config has at most {limit}"),
+                ),
+            });
+        }
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
             path: path.to_path_buf(),
             source,
@@ -299,12 +309,23 @@ impl PpoConfig {
         positive("obs_norm.epsilon", self.obs_norm.epsilon)?;
         positive("reward_norm.clip", self.reward_norm.clip)?;
         positive("reward_norm.epsilon", self.reward_norm.epsilon)?;
-        self.randomization.validate().map_err(|e| {
-            ConfigError::invalid(
+        crate::limits::check_config(self)?;
+        self.randomization.validate().map_err(|e| match e {
+            rat_core::error::SpecError::Invalid {
+                field,
+                value,
+                reason,
+                ..
+            } => ConfigError::Invalid {
+                field,
+                value,
+                reason,
+            },
+            e => ConfigError::invalid(
                 "randomization",
                 format!("{:?}", self.randomization),
                 e.to_string(),
-            )
+            ),
         })?;
         Ok(())
     }

@@ -117,6 +117,25 @@ pub enum CheckpointError {
         #[source]
         source: std::io::Error,
     },
+    /// The file is larger than any checkpoint or policy file (it is read whole).
+    #[error("{path} is {bytes} bytes; a checkpoint or policy file has at most {limit} bytes", path = path.display())]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its size (bytes).
+        bytes: u64,
+        /// The largest size read (bytes).
+        limit: u64,
+    },
+    /// The file is empty: nothing was ever written to it (not one of this crate's files, or a
+    /// write that was cut off before its first byte).
+    #[error("{path} is empty (0 bytes): not a {expected} file", path = path.display())]
+    Empty {
+        /// The file.
+        path: PathBuf,
+        /// The format expected (`"rat-ppo-checkpoint"`, `"rat-ppo-policy"`).
+        expected: &'static str,
+    },
     /// The file ends early (a write that was cut off, or a truncated copy).
     #[error("{path} is truncated: its body has {found} bytes, its header announces {expected}")]
     Truncated {

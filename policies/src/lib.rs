@@ -80,6 +80,7 @@ pub mod config;
 mod dist;
 pub mod error;
 pub mod gaussian;
+pub mod limits;
 mod mlp;
 mod normalizer;
 mod open_loop;

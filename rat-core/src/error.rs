@@ -53,6 +53,16 @@ pub enum SpecError {
         /// The requested name.
         name: String,
     },
+    /// A file larger than any spec or configuration (read whole, so its size is bounded).
+    #[error("{path} is {bytes} bytes; a spec or configuration file has at most {limit} bytes", path = path.display())]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its size (bytes).
+        bytes: u64,
+        /// The largest size read (bytes).
+        limit: u64,
+    },
     /// A gait preset name that does not exist.
     #[error("unknown gait `{name}`; known gaits: {}", known.join(", "))]
     UnknownGait {

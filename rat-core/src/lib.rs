@@ -34,6 +34,7 @@ mod fastmath;
 pub mod io;
 pub mod kinematics;
 pub mod leg;
+pub mod limits;
 pub mod mapping;
 pub mod model;
 pub mod policy;

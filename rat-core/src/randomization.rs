@@ -115,7 +115,8 @@ impl DomainRandomization {
     /// Checks the ranges.
     ///
     /// # Errors
-    /// [`SpecError::Invalid`] for an empty, negative or non-finite range.
+    /// [`SpecError::Invalid`] for an empty, negative or non-finite range, or one outside
+    /// [`RANDOMIZATION_BOUNDS`](crate::limits::RANDOMIZATION_BOUNDS).
     pub fn validate(&self) -> Result<(), SpecError> {
         self.mass_scale.validate("randomization.mass_scale", 1e-3)?;
         self.friction_scale
@@ -129,34 +130,77 @@ impl DomainRandomization {
             .validate("randomization.imu_gyro_std_radps", 0.0)?;
         self.imu_latency_steps
             .validate("randomization.imu_latency_steps", 0.0)?;
-        if self.imu_latency_steps.high > f64::from(crate::spec::MAX_IMU_LATENCY_STEPS) {
-            return Err(SpecError::invalid(
-                "randomization",
-                "randomization.imu_latency_steps",
-                self.imu_latency_steps.high,
-                format!("at most {} steps", crate::spec::MAX_IMU_LATENCY_STEPS),
-            ));
+        for (name, r) in self.ranges() {
+            let bound = crate::limits::bound(crate::limits::RANDOMIZATION_BOUNDS, name);
+            for (end, v) in [("low", r.low), ("high", r.high)] {
+                bound.check("randomization", &format!("randomization.{name}.{end}"), v)?;
+            }
         }
         Ok(())
     }
 
-    /// Samples a perturbed scene and IMU spec from `seed`. `imu` is the base (its values are
-    /// replaced by samples where the ranges are not fixed at zero).
+    /// The ranges with their field names.
+    fn ranges(&self) -> [(&'static str, Range); 7] {
+        [
+            ("mass_scale", self.mass_scale),
+            ("friction_scale", self.friction_scale),
+            ("kp_scale", self.kp_scale),
+            ("torque_limit_scale", self.torque_limit_scale),
+            ("imu_velocity_std_mps", self.imu_velocity_std_mps),
+            ("imu_gyro_std_radps", self.imu_gyro_std_radps),
+            ("imu_latency_steps", self.imu_latency_steps),
+        ]
+    }
+
+    /// Checks the ranges ([`validate`](Self::validate)) and that every sample of `base` is a
+    /// valid scene: every perturbed field depends on one factor only, monotonically, so the
+    /// scenes at both ends of all ranges (all factors at `low`, all at `high`) are validated
+    /// like any robot and terrain. A range the specs would reject later is rejected up front.
     ///
     /// # Errors
-    /// [`SpecError`] when the ranges are invalid or the perturbed robot fails validation.
-    pub fn sample(
-        &self,
-        base: &Scene,
-        imu: ImuNoiseSpec,
-        seed: u64,
-    ) -> Result<(Scene, ImuNoiseSpec), SpecError> {
+    /// [`SpecError::Invalid`] naming the range (`randomization.<range>`) and, in its reason,
+    /// the field of the robot or terrain a sample at that end would break.
+    pub fn validate_for(&self, base: &Scene) -> Result<(), SpecError> {
         self.validate()?;
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xD1B5_4A32_D192_ED03);
-        let mass = self.mass_scale.sample(&mut rng);
-        let friction = self.friction_scale.sample(&mut rng);
-        let kp = self.kp_scale.sample(&mut rng);
-        let torque = self.torque_limit_scale.sample(&mut rng);
+        for end in ["low", "high"] {
+            let pick = |r: Range| if end == "low" { r.low } else { r.high };
+            let scene = self.perturbed(
+                base,
+                pick(self.mass_scale),
+                pick(self.friction_scale),
+                pick(self.kp_scale),
+                pick(self.torque_limit_scale),
+            );
+            let checked = scene
+                .robot
+                .validate()
+                .and_then(|()| scene.terrain.validate());
+            if let Err(e) = checked {
+                let (range, value) = match &e {
+                    SpecError::Invalid { field, .. } if field.contains("mass") => {
+                        ("mass_scale", self.mass_scale)
+                    }
+                    SpecError::Invalid { field, .. } if field.contains("friction") => {
+                        ("friction_scale", self.friction_scale)
+                    }
+                    SpecError::Invalid { field, .. } if field.contains("kp_") => {
+                        ("kp_scale", self.kp_scale)
+                    }
+                    _ => ("torque_limit_scale", self.torque_limit_scale),
+                };
+                return Err(SpecError::invalid(
+                    "randomization",
+                    format!("randomization.{range}.{end}"),
+                    pick(value),
+                    format!("a sample at this end gives an invalid scene: {e}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// `base` with the factors applied.
+    fn perturbed(&self, base: &Scene, mass: f64, friction: f64, kp: f64, torque: f64) -> Scene {
         let mut scene = base.clone();
         let r = &mut scene.robot;
         for p in &mut r.trunk.parts {
@@ -178,7 +222,28 @@ impl DomainRandomization {
                 f.sliding *= friction;
             }
         }
-        r.validate()?;
+        scene
+    }
+
+    /// Samples a perturbed scene and IMU spec from `seed`. `imu` is the base (its values are
+    /// replaced by samples where the ranges are not fixed at zero).
+    ///
+    /// # Errors
+    /// [`SpecError`] when the ranges are invalid or the perturbed robot fails validation.
+    pub fn sample(
+        &self,
+        base: &Scene,
+        imu: ImuNoiseSpec,
+        seed: u64,
+    ) -> Result<(Scene, ImuNoiseSpec), SpecError> {
+        self.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xD1B5_4A32_D192_ED03);
+        let mass = self.mass_scale.sample(&mut rng);
+        let friction = self.friction_scale.sample(&mut rng);
+        let kp = self.kp_scale.sample(&mut rng);
+        let torque = self.torque_limit_scale.sample(&mut rng);
+        let scene = self.perturbed(base, mass, friction, kp, torque);
+        scene.robot.validate()?;
         scene.terrain.validate()?;
         let mut out = imu;
         if !(self.imu_velocity_std_mps.is_fixed() && self.imu_velocity_std_mps.low == 0.0) {
@@ -238,5 +303,42 @@ mod tests {
             ..DomainRandomization::default()
         };
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn ranges_the_specs_would_reject_are_rejected_up_front() {
+        let base = Scene::shipped("planks").unwrap();
+        for (toml, field) in [
+            (
+                "friction_scale = { low = 0.0, high = 1.0 }",
+                "friction_scale.low",
+            ),
+            ("mass_scale = { low = 0.001, high = 1.0 }", "mass_scale.low"),
+            ("kp_scale = { low = 1.0, high = 1e300 }", "kp_scale.high"),
+            // Within the range bounds, but a 10-fold kp on the shipped 300 N m/rad is fine while
+            // 5000-fold torque is not: the scene check catches what the range bounds let pass.
+            ("torque_limit_scale = { low = 1.0, high = 10.0 }", ""),
+        ] {
+            let dr: DomainRandomization = toml::from_str(toml).unwrap();
+            match dr.validate_for(&base) {
+                Ok(()) => assert!(field.is_empty(), "{toml} passed"),
+                Err(SpecError::Invalid { field: f, .. }) => {
+                    assert_eq!(f, format!("randomization.{field}"), "{toml}")
+                }
+                Err(e) => panic!("{e}"),
+            }
+        }
+        let mut r = base.clone();
+        r.robot.legs.front.thigh_mass_kg = 2e-5;
+        let dr = DomainRandomization {
+            mass_scale: Range::new(0.2, 1.0),
+            ..DomainRandomization::default()
+        };
+        let e = dr.validate_for(&r).unwrap_err().to_string();
+        assert!(
+            e.contains("randomization.mass_scale.low") && e.contains("thigh_mass_kg"),
+            "{e}"
+        );
+        DomainRandomization::default().validate_for(&base).unwrap();
     }
 }

@@ -53,6 +53,7 @@ impl CompiledScene {
     pub fn new(scene: Scene, env: EnvSpec) -> Result<CompiledScene, SpecError> {
         env.validate()?;
         scene.terrain.validate()?;
+        crate::limits::check_episode_cost(&scene.robot, &env)?;
         let model = RobotModel::compile(&scene.robot)?;
         let mapper = ActionMapper::new(&scene.robot, &env)?;
         let stand = mapper

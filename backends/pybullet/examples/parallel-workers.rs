@@ -17,7 +17,7 @@ use std::time::Instant;
 /// The shipped robot on flat ground with episodes that never truncate.
 fn endless_flat() -> CompiledScene {
     let mut spec = EnvSpec::shipped();
-    spec.episode.max_rl_steps = u32::MAX;
+    spec.episode.max_rl_steps = rat_core::limits::MAX_RL_STEPS;
     CompiledScene::new(Scene::shipped("flat").unwrap(), spec).unwrap()
 }
 
@@ -28,7 +28,7 @@ fn trot<B: PhysicsBackend>(backend: B, scene: &CompiledScene, clusters: u64) -> 
     for _ in 0..clusters {
         let out = env.step(&[1.0; 4]).unwrap();
         steps += u64::from(env.physics_steps_per_step());
-        if out.terminated {
+        if out.terminated || out.truncated {
             env.reset(0).unwrap();
         }
     }

@@ -31,24 +31,31 @@ pub struct BenchStepArgs {
 /// # Errors
 /// [`BenchError`] for bad arguments or specs, an unavailable engine, or an engine failure.
 pub fn run(a: BenchStepArgs) -> Result<(), BenchError> {
+    super::check_count(
+        "--steps",
+        a.steps,
+        1,
+        10_000_000,
+        "the env's joint targets of a round are precomputed; 1e7 steps are minutes of Rapier time",
+    )?;
     let registry = builtin();
     let engine = registry.parse(&a.backend)?;
     let specs = a.specs.load()?;
     let mut env_spec = specs.env.clone();
-    env_spec.episode.max_rl_steps = u32::MAX;
+    env_spec.episode.max_rl_steps = rat_core::limits::MAX_RL_STEPS;
     let scene = specs.compile(specs.scene(&terrain(&a.terrain)?), env_spec)?;
     let report = bench_step(registry.compile(engine, &scene)?.as_ref(), a.steps)?;
     if a.json {
-        print_json(&report);
+        print_json(&report)?;
     } else {
-        println!(
+        crate::output::outln(&format!(
             "{} on {}: raw {:.0} steps/s, env {:.0} steps/s, overhead {:.2} %",
             report.backend,
             report.terrain,
             report.raw_steps_per_second,
             report.env_steps_per_second,
             report.overhead_percent
-        );
+        ))?;
     }
     Ok(())
 }

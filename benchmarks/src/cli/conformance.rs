@@ -39,16 +39,18 @@ pub fn run(a: ConformanceArgs) -> Result<(), BenchError> {
     let engines = registry.parse_list(&a.backends)?;
     let specs = a.specs.load()?;
     let flat = specs.compile(specs.scene(&TerrainSpec::named("flat")?), specs.env.clone())?;
+    super::check_threads(a.threads)?;
+    let _lock = crate::lock::OutLock::acquire(&a.out)?;
     let report = conformance::run(&registry, &engines, &flat, a.threads)?;
     write(&a.out, &report)?;
     if a.json {
-        print_json(&report);
+        print_json(&report)?;
     } else {
-        print!("{}", markdown(&report));
-        eprintln!(
-            "rat-bench: conformance report written to {}",
+        crate::output::out(&markdown(&report))?;
+        crate::output::note(&format!(
+            "conformance report written to {}",
             a.out.display()
-        );
+        ))?;
     }
     Ok(())
 }

@@ -92,11 +92,11 @@ pub fn run(a: CurvesArgs) -> Result<(), BenchError> {
         .map(|agg| convergence(agg, a.fraction, a.target))
         .collect();
     if a.json {
-        print_json(&conv);
+        print_json(&conv)?;
     } else {
-        print!("{}", convergence_markdown(&conv, &x_label));
+        crate::output::out(&convergence_markdown(&conv, &x_label))?;
     }
-    eprintln!("rat-bench: chart written to {}", a.out.display());
+    crate::output::note(&format!("chart written to {}", a.out.display()))?;
     Ok(())
 }
 

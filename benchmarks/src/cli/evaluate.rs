@@ -47,11 +47,10 @@ pub struct EvaluateArgs {
 /// [`BenchError`] for bad arguments, specs or policies, an unavailable engine, or a failed
 /// evaluation.
 pub fn run(a: EvaluateArgs) -> Result<(), BenchError> {
-    if a.episodes == 0 {
-        return Err(BenchError::Argument {
-            arg: "--episodes",
-            message: "must be at least 1".into(),
-        });
+    super::check_episodes(a.episodes)?;
+    super::check_threads(a.threads)?;
+    if let Some(n) = a.rl_steps {
+        super::rl_steps_u32(u64::from(n))?;
     }
     let list = expand_policies(&a.policies)?;
     let specs = a.specs.load()?;
@@ -69,9 +68,9 @@ pub fn run(a: EvaluateArgs) -> Result<(), BenchError> {
     };
     let rows = evaluate(&registry, &list, &cfg)?;
     if a.json {
-        print_json(&rows);
+        print_json(&rows)?;
     } else {
-        print!("{}", evaluation_markdown(&rows));
+        crate::output::out(&evaluation_markdown(&rows))?;
     }
     Ok(())
 }

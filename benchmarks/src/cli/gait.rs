@@ -61,11 +61,11 @@ pub fn run(a: GaitArgs) -> Result<(), BenchError> {
         )?);
     }
     for f in write_figures(&a.out, &terrain.name, &traces)? {
-        println!("{}", f.display());
+        crate::output::outln(&format!("{}", f.display()))?;
     }
     for t in &traces {
         let e = &t.episode;
-        println!(
+        crate::output::outln(&format!(
             "{}: distance {:.3} m, passed {}, fell {}, crossing {}",
             t.label,
             e.distance_m,
@@ -81,7 +81,7 @@ pub fn run(a: GaitArgs) -> Result<(), BenchError> {
                         .unwrap_or_else(|| "-".into())
                 ))
                 .unwrap_or_else(|| "-".into())
-        );
+        ))?;
     }
     Ok(())
 }

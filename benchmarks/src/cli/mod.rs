@@ -177,23 +177,102 @@ pub fn terrains(arg: &str) -> Result<Vec<TerrainSpec>, BenchError> {
     Ok(out)
 }
 
-/// `--rl-steps` as the env's 32-bit RL step limit.
+/// `--rl-steps` as the env's RL step limit, 1 to
+/// [`MAX_RL_STEPS`](rat_core::limits::MAX_RL_STEPS).
 ///
 /// # Errors
-/// [`BenchError::Argument`] for a value over `u32::MAX`.
+/// [`BenchError::Argument`] naming `--rl-steps` for a value out of range.
 pub fn rl_steps_u32(rl_steps: u64) -> Result<u32, BenchError> {
-    u32::try_from(rl_steps).map_err(|_| BenchError::Argument {
-        arg: "--rl-steps",
-        message: format!("{rl_steps} does not fit in 32 bits"),
-    })
+    let max = rat_core::limits::MAX_RL_STEPS;
+    check_count(
+        "--rl-steps",
+        rl_steps,
+        1,
+        u64::from(max),
+        "RL steps of one episode; buffers and traces grow with them",
+    )?;
+    Ok(rl_steps as u32)
 }
 
 /// Prints `v` as pretty JSON on stdout.
-pub fn print_json<T: serde::Serialize>(v: &T) {
-    println!(
-        "{}",
-        serde_json::to_string_pretty(v).expect("reports serialise to JSON")
-    );
+///
+/// # Errors
+/// [`BenchError::Output`] when stdout cannot be written (or `v` has no JSON form).
+pub fn print_json<T: serde::Serialize>(v: &T) -> Result<(), BenchError> {
+    let text = serde_json::to_string_pretty(v).map_err(|e| BenchError::Output {
+        stream: "stdout",
+        source: std::io::Error::other(e),
+    })?;
+    crate::output::outln(&text)
+}
+
+/// Checks a count argument against its allowed range.
+///
+/// # Errors
+/// [`BenchError::Argument`] naming the argument, the value and the range.
+pub fn check_count(
+    arg: &'static str,
+    value: u64,
+    low: u64,
+    high: u64,
+    reason: &str,
+) -> Result<(), BenchError> {
+    if (low..=high).contains(&value) {
+        Ok(())
+    } else {
+        Err(BenchError::Argument {
+            arg,
+            message: format!("{value} is outside the allowed range [{low}, {high}] ({reason})"),
+        })
+    }
+}
+
+/// Warns on stderr that the default policy directory (`models/policies`, relative to the current
+/// directory) is absent, so that only the open-loop trot is evaluated.
+///
+/// # Errors
+/// [`BenchError::Output`] when stderr cannot be written.
+pub fn warn_no_default_policies(dir: &Path) -> Result<(), BenchError> {
+    crate::output::warn(&format!(
+        "no policy directory {} here (it is relative to the current directory: run from the repository root, or pass --policies DIR); only the open-loop trot is evaluated",
+        dir.display()
+    ))
+}
+
+/// The most episodes per policy, engine and terrain of an evaluation (`--episodes`).
+pub const MAX_EPISODES: u64 = 10_000;
+/// The most worker threads (`--threads`).
+pub const MAX_THREADS: u64 = 256;
+/// The most RL steps a training run asks for (`train --rl-steps`): 1e9 RL steps are weeks of
+/// Rapier time.
+pub const MAX_TRAIN_RL_STEPS: u64 = 1_000_000_000;
+
+/// `--episodes N` checked: 1 to [`MAX_EPISODES`].
+///
+/// # Errors
+/// [`BenchError::Argument`] out of range.
+pub fn check_episodes(n: usize) -> Result<(), BenchError> {
+    check_count(
+        "--episodes",
+        n as u64,
+        1,
+        MAX_EPISODES,
+        "statistics need at least one episode; the time grows with them",
+    )
+}
+
+/// `--threads N` checked: 1 to [`MAX_THREADS`].
+///
+/// # Errors
+/// [`BenchError::Argument`] out of range.
+pub fn check_threads(n: usize) -> Result<(), BenchError> {
+    check_count(
+        "--threads",
+        n as u64,
+        1,
+        MAX_THREADS,
+        "one worker per thread (PyBullet: one process each)",
+    )
 }
 
 #[cfg(test)]

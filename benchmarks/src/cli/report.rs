@@ -54,6 +54,11 @@ pub struct ReportArgs {
 /// # Errors
 /// [`BenchError`] for bad arguments or specs, an unavailable engine, or a failed evaluation.
 pub fn run(a: ReportArgs) -> Result<(), BenchError> {
+    super::check_episodes(a.episodes)?;
+    super::check_threads(a.threads)?;
+    if let Some(n) = a.rl_steps {
+        super::rl_steps_u32(u64::from(n))?;
+    }
     let registry = builtin_for_threads(a.threads);
     let engines = registry.parse_list(&a.backends)?;
     let specs = a.specs.load()?.report(terrains(&a.terrains)?)?;
@@ -62,26 +67,30 @@ pub fn run(a: ReportArgs) -> Result<(), BenchError> {
         if a.episodes > 1 {
             let rows = trot_stats(&registry, &engines, &specs, a.episodes, rl_steps, a.threads)?;
             if a.json {
-                print_json(&rows.iter().map(TrotStatsRow::from).collect::<Vec<_>>());
+                print_json(&rows.iter().map(TrotStatsRow::from).collect::<Vec<_>>())?;
             } else {
-                print!("{}", trot_stats_markdown(&rows));
+                crate::output::out(&trot_stats_markdown(&rows))?;
             }
         } else {
             let rows = trot_table(&registry, &engines, &specs, rl_steps)?;
             if a.json {
-                print_json(&rows);
+                print_json(&rows)?;
             } else {
-                print!("{}", rollout_markdown(&rows));
+                crate::output::out(&rollout_markdown(&rows))?;
             }
         }
         return Ok(());
     }
-    if a.policies != Path::new("models/policies") && !a.policies.is_dir() {
-        return Err(BenchError::Argument {
-            arg: "--policies",
-            message: format!("{} is not a directory", a.policies.display()),
-        });
+    if !a.policies.is_dir() {
+        if a.policies != Path::new("models/policies") {
+            return Err(BenchError::Argument {
+                arg: "--policies",
+                message: format!("{} is not a directory", a.policies.display()),
+            });
+        }
+        super::warn_no_default_policies(&a.policies)?;
     }
+    let _lock = crate::lock::OutLock::acquire(&a.out)?;
     let job = main_job(
         &registry,
         &MainJobConfig {
@@ -95,14 +104,14 @@ pub fn run(a: ReportArgs) -> Result<(), BenchError> {
         },
     )?;
     if a.json {
-        print_json(&job);
+        print_json(&job)?;
     } else {
-        print!("{}", main_job_summary(&job));
-        eprintln!(
-            "rat-bench: reports written to {}/conformance and {}/transfer",
+        crate::output::out(&main_job_summary(&job))?;
+        crate::output::note(&format!(
+            "reports written to {}/conformance and {}/transfer",
             a.out.display(),
             a.out.display()
-        );
+        ))?;
     }
     Ok(())
 }

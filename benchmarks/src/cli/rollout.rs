@@ -5,7 +5,6 @@ use crate::error::BenchError;
 use clap::Args;
 use rat_core::policy::Policy;
 use rat_core::spec::EnvSpec;
-use rat_eval::EvalError;
 use rat_eval::registry::builtin;
 use rat_eval::rollout::rollout_report;
 use rat_policies::OpenLoopTrot;
@@ -41,18 +40,22 @@ pub struct RolloutArgs {
 /// The policy of `--policy` and, for a policy file, the env spec it was trained in.
 ///
 /// # Errors
-/// [`BenchError::Checkpoint`] for a bad policy file, [`EvalError::UnknownPolicy`] otherwise.
+/// [`BenchError::Checkpoint`] for a missing or bad policy file (naming it),
+/// [`BenchError::Argument`] for a directory.
 pub fn policy_from_arg(arg: &str) -> Result<(Box<dyn Policy>, Option<EnvSpec>), BenchError> {
     match arg {
         "trot" => Ok((Box::new(OpenLoopTrot::default()), None)),
-        path if Path::new(path).is_file() => {
+        path if Path::new(path).is_dir() => Err(BenchError::Argument {
+            arg: "--policy",
+            message: format!(
+                "{path} is a directory; rollout runs one policy file (e.g. {}), `rat-bench evaluate` takes training directories",
+                Path::new(path).join("policy.json").display()
+            ),
+        }),
+        path => {
             let file = PolicyFile::load(path)?;
             Ok((Box::new(file.to_policy()), Some(file.env_spec)))
         }
-        other => Err(EvalError::UnknownPolicy {
-            name: other.to_string(),
-        }
-        .into()),
     }
 }
 
@@ -70,7 +73,7 @@ pub fn run(a: RolloutArgs) -> Result<(), BenchError> {
     let compiled = registry.compile(registry.parse(&a.backend)?, &scene)?;
     let report = rollout_report(compiled.as_ref(), p.as_mut(), &a.policy, a.seed)?;
     if a.json {
-        print_json(&report);
+        print_json(&report)?;
     } else {
         let s = &report.summary;
         let ended = match &s.termination {
@@ -78,7 +81,7 @@ pub fn run(a: RolloutArgs) -> Result<(), BenchError> {
             None if s.truncated => "time limit".into(),
             None => "running".into(),
         };
-        println!(
+        crate::output::outln(&format!(
             "{} on {} with {}: {:.3} m in {:.2} s ({:.3} m/s), passed: {}, {ended}",
             report.backend,
             report.terrain,
@@ -87,7 +90,7 @@ pub fn run(a: RolloutArgs) -> Result<(), BenchError> {
             s.sim_seconds,
             s.mean_speed_mps,
             s.passed,
-        );
+        ))?;
     }
     Ok(())
 }

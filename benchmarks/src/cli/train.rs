@@ -4,12 +4,12 @@ use super::{SpecArgs, print_json, terrain};
 use crate::error::BenchError;
 use crate::train::{TrainOptions, TrainSummary, load_randomization, train};
 use clap::Args;
-use rat_core::spec::ActionSpace;
 use rat_core::engine::AnyEngine;
-use rat_eval::registry::builtin;
-use std::sync::Arc;
+use rat_core::spec::ActionSpace;
+use rat_eval::registry::builtin_for_threads;
 use rat_policies::{PpoConfig, TrainSetup};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// Train a Gaussian MLP policy with PPO; writes checkpoint.json, policy.json, progress.csv and
 /// curve.svg into --out.
@@ -27,7 +27,8 @@ pub struct TrainArgs {
     /// Run seed: same seed and same --envs give bit-identical training.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Parallel environments, each on its own worker thread.
+    /// Parallel environments, each on its own worker thread (PyBullet: each in its own worker
+    /// process when there are several).
     #[arg(long, default_value_t = 1)]
     pub envs: usize,
     /// Output directory.
@@ -74,6 +75,20 @@ pub struct TrainArgs {
 /// [`BenchError`] for bad arguments, specs or configuration, an unavailable engine, or a failed
 /// training.
 pub fn run(a: TrainArgs) -> Result<(), BenchError> {
+    super::check_count(
+        "--rl-steps",
+        a.rl_steps,
+        1,
+        super::MAX_TRAIN_RL_STEPS,
+        "RL steps of the whole run; 1e9 are weeks of Rapier time",
+    )?;
+    super::check_count(
+        "--envs",
+        a.envs as u64,
+        1,
+        rat_policies::limits::MAX_ENVS as u64,
+        "one worker and n_steps transitions of the buffer each",
+    )?;
     let terrain = terrain(&a.terrain)?;
     let specs = a.specs.load()?;
     let scene = specs.scene(&terrain);
@@ -83,7 +98,13 @@ pub fn run(a: TrainArgs) -> Result<(), BenchError> {
     }
     specs.compile(scene.clone(), env_spec.clone())?;
     let mut config = match &a.config {
-        Some(path) => PpoConfig::load(path)?,
+        Some(path) => PpoConfig::load(path).map_err(|source| match source {
+            source @ rat_policies::error::ConfigError::Invalid { .. } => BenchError::ConfigFile {
+                path: path.clone(),
+                source,
+            },
+            source => BenchError::Config(source),
+        })?,
         // The shipped initial action (a = 1, the trot) is a hierarchical-space setting; the
         // joint-space policy starts at network output 0 (SB3's convention).
         None => PpoConfig::shipped().for_action_space(env_spec.action_space),
@@ -91,10 +112,14 @@ pub fn run(a: TrainArgs) -> Result<(), BenchError> {
     if let Some(path) = &a.randomization {
         config.randomization = load_randomization(path)?;
     }
-    if a.envs == 0 {
-        return Err(BenchError::Argument {
-            arg: "--envs",
-            message: "must be at least 1".into(),
+    // Every sample of the ranges must be a scene the specs accept: checked before any work.
+    if let Err(source) = config.randomization.validate_for(&scene) {
+        return Err(match a.randomization.as_ref().or(a.config.as_ref()) {
+            Some(path) => BenchError::SpecFile {
+                path: path.clone(),
+                source,
+            },
+            None => BenchError::Spec(source),
         });
     }
     let setup = TrainSetup {
@@ -113,13 +138,19 @@ pub fn run(a: TrainArgs) -> Result<(), BenchError> {
         progress: true,
         snapshot_every: a.snapshot_every,
     };
-    let registry = builtin();
+    // One env per worker thread; PyBullet's envs then run in worker processes (one each), as the
+    // GIL would let one env step at a time in this process.
+    let registry = builtin_for_threads(a.envs);
     let engine = registry.get(registry.parse(&a.backend)?)?.clone();
+    // `--out` is created, checked writable and locked before any work: a second run into it, or
+    // an unwritable directory, is an error now rather than after the training.
+    let _lock = crate::lock::OutLock::acquire(&opts.out)?;
+    crate::signal::install();
     let summary: TrainSummary = train(setup, Arc::new(AnyEngine(engine)), &opts)?;
     if a.json {
-        print_json(&summary);
+        print_json(&summary)?;
     } else {
-        println!(
+        crate::output::outln(&format!(
             "{} on {} ({}): {} RL steps, {} physics steps in {:.1} s ({:.0} RL steps/s, {:.0} physics steps/s), mean return {}, peak memory {} MB; policy in {}",
             summary.backend,
             summary.terrain,
@@ -138,7 +169,7 @@ pub fn run(a: TrainArgs) -> Result<(), BenchError> {
                 .map(|m| format!("{m:.0}"))
                 .unwrap_or_else(|| "?".into()),
             summary.files.policy.display()
-        );
+        ))?;
     }
     Ok(())
 }

@@ -46,6 +46,8 @@ pub struct TransferArgs {
 /// [`BenchError`] for bad arguments, specs or policies, an unavailable engine, a failed
 /// evaluation or an unwritable report.
 pub fn run(a: TransferArgs) -> Result<(), BenchError> {
+    super::check_episodes(a.episodes)?;
+    super::check_threads(a.threads)?;
     let registry = builtin_for_threads(a.threads);
     let engines = registry.parse_list(&a.backends)?;
     let specs = a.specs.load()?.report(terrains(&a.terrains)?)?;
@@ -60,7 +62,19 @@ pub fn run(a: TransferArgs) -> Result<(), BenchError> {
             arg: "--policies",
             message: format!("{} is not a directory", a.policies.display()),
         });
+    } else {
+        super::warn_no_default_policies(&a.policies)?;
     }
+    if policies.is_empty() {
+        return Err(BenchError::Argument {
+            arg: "--policies",
+            message: format!(
+                "nothing to evaluate: no policy in {} and --no-trot leaves the trot out",
+                a.policies.display()
+            ),
+        });
+    }
+    let _lock = crate::lock::OutLock::acquire(&a.out)?;
     let cfg = TransferConfig {
         policies,
         engines,
@@ -72,10 +86,10 @@ pub fn run(a: TransferArgs) -> Result<(), BenchError> {
     let evaluation = transfer::evaluate(&registry, &cfg)?;
     transfer::render::write(&a.out, &evaluation, &cfg)?;
     if a.json {
-        print_json(&evaluation.report);
+        print_json(&evaluation.report)?;
     } else {
-        print!("{}", transfer::render::markdown(&evaluation.report));
-        eprintln!("rat-bench: transfer report written to {}", a.out.display());
+        crate::output::out(&transfer::render::markdown(&evaluation.report))?;
+        crate::output::note(&format!("transfer report written to {}", a.out.display()))?;
     }
     Ok(())
 }

@@ -82,13 +82,18 @@ pub(super) fn decode<T: DeserializeOwned>(
         expected: format,
         reason,
     };
+    if bytes.is_empty() {
+        return Err(CheckpointError::Empty {
+            path: path.to_path_buf(),
+            expected: format,
+        });
+    }
     let Some(nl) = bytes.iter().position(|&b| b == b'\n') else {
-        if bytes.is_empty() || bytes.starts_with(b"{\"format\"") {
-            return Err(CheckpointError::Truncated {
-                path: path.to_path_buf(),
-                expected: 0,
-                found: 0,
-            });
+        if bytes.starts_with(b"{\"format\"") {
+            return Err(malformed(format!(
+                "the header line is cut off after {} bytes (a write that was interrupted)",
+                bytes.len()
+            )));
         }
         return Err(malformed("no header line".into()));
     };
@@ -148,6 +153,14 @@ pub(super) fn decode<T: DeserializeOwned>(
 }
 
 pub(super) fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
+    let limit = crate::limits::MAX_CHECKPOINT_FILE_BYTES;
+    if let Some(bytes) = rat_core::limits::file_size_over(path, limit) {
+        return Err(CheckpointError::TooLarge {
+            path: path.to_path_buf(),
+            bytes,
+            limit,
+        });
+    }
     std::fs::read(path).map_err(|source| CheckpointError::Io {
         path: path.to_path_buf(),
         source,
@@ -214,7 +227,9 @@ mod tests {
             assert!(
                 matches!(
                     r,
-                    Err(CheckpointError::Truncated { .. }) | Err(CheckpointError::Malformed { .. })
+                    Err(CheckpointError::Truncated { .. })
+                        | Err(CheckpointError::Malformed { .. })
+                        | Err(CheckpointError::Empty { .. })
                 ),
                 "cut {cut}: {r:?}"
             );

@@ -67,6 +67,37 @@ fn check_finite(what: &'static str, values: &[f64]) -> Result<(), CheckpointErro
     }
 }
 
+/// The field and reason of an invalid env spec inside a file, as `(prefix.field, "value: reason")`.
+fn spec_field(prefix: &str, e: rat_core::error::SpecError) -> (String, String) {
+    match e {
+        rat_core::error::SpecError::Invalid {
+            field,
+            value,
+            reason,
+            ..
+        } => (
+            format!("{prefix}.{field}"),
+            format!("value {value}: {reason}"),
+        ),
+        e => (prefix.to_string(), e.to_string()),
+    }
+}
+
+/// The field and reason of an invalid PPO configuration inside a file.
+fn config_field(prefix: &str, e: crate::error::ConfigError) -> (String, String) {
+    match e {
+        crate::error::ConfigError::Invalid {
+            field,
+            value,
+            reason,
+        } => (
+            format!("{prefix}.{field}"),
+            format!("value {value}: {reason}"),
+        ),
+        e => (prefix.to_string(), e.to_string()),
+    }
+}
+
 fn check_policy(p: &PolicyState) -> Result<(), CheckpointError> {
     check_finite("policy parameters", &p.params)?;
     check_finite("normaliser mean", &p.normalizer.mean)?;

@@ -69,9 +69,14 @@ impl PolicyFile {
             field: field.to_string(),
             reason,
         };
-        f.env_spec
-            .validate()
-            .map_err(|e| bad("env_spec", e.to_string()))?;
+        if let Err(e) = f.env_spec.validate() {
+            let (field, reason) = super::spec_field("env_spec", e);
+            return Err(bad(&field, reason));
+        }
+        if let Err(e) = f.trained.config.validate() {
+            let (field, reason) = super::config_field("trained.config", e);
+            return Err(bad(&field, reason));
+        }
         if f.policy.action_space != f.env_spec.action_space {
             return Err(bad(
                 "policy.action_space",

@@ -106,12 +106,14 @@ impl Checkpoint {
             field: field.to_string(),
             reason,
         };
-        self.config
-            .validate()
-            .map_err(|e| bad("config", e.to_string()))?;
-        self.env_spec
-            .validate()
-            .map_err(|e| bad("env_spec", e.to_string()))?;
+        if let Err(e) = self.config.validate() {
+            let (field, reason) = super::config_field("config", e);
+            return Err(bad(&field, reason));
+        }
+        if let Err(e) = self.env_spec.validate() {
+            let (field, reason) = super::spec_field("env_spec", e);
+            return Err(bad(&field, reason));
+        }
         if self.policy.action_space != self.env_spec.action_space {
             return Err(bad(
                 "policy.action_space",
@@ -144,13 +146,17 @@ impl Checkpoint {
         if self.shuffle_rng.restore().is_none() {
             return Err(bad("shuffle_rng", "malformed generator state".into()));
         }
-        if self.num_envs == 0 || self.envs.len() != self.num_envs {
+        if self.num_envs == 0
+            || self.num_envs > crate::limits::MAX_ENVS
+            || self.envs.len() != self.num_envs
+        {
             return Err(bad(
                 "envs",
                 format!(
-                    "{} environment states for num_envs = {}",
+                    "{} environment states for num_envs = {} (at most {})",
                     self.envs.len(),
-                    self.num_envs
+                    self.num_envs,
+                    crate::limits::MAX_ENVS
                 ),
             ));
         }

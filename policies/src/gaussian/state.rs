@@ -59,6 +59,17 @@ impl GaussianMlp {
                 ),
             ));
         }
+        let bounded = |e: crate::error::ConfigError| match e {
+            crate::error::ConfigError::Invalid {
+                field,
+                value,
+                reason,
+            } => bad(&field, format!("value {value}: {reason}")),
+            e => bad("network", e.to_string()),
+        };
+        crate::limits::check_network("network", &state.network).map_err(bounded)?;
+        crate::limits::check_obs_norm("normalizer.config", &state.normalizer.config)
+            .map_err(bounded)?;
         let (actor, log_std_at, critic) =
             layouts(space, &state.network).map_err(|e| bad("network", e.to_string()))?;
         if state.params.len() != critic.end() {

@@ -115,11 +115,20 @@ fn check_setup(setup: &TrainSetup) -> Result<(), TrainError> {
     setup.config.validate()?;
     setup.env_spec.validate()?;
     setup.scene.terrain.validate()?;
-    if setup.num_envs == 0 || setup.num_envs > 1024 {
-        return Err(
-            ConfigError::invalid("num_envs", setup.num_envs, "must lie in 1..=1024").into(),
-        );
+    let max = crate::limits::MAX_ENVS;
+    if setup.num_envs == 0 || setup.num_envs > max {
+        return Err(ConfigError::invalid(
+            "num_envs",
+            setup.num_envs,
+            format!(
+                "allowed range [1, {max}] (each env has a worker and n_steps transitions of the buffer)"
+            ),
+        )
+        .into());
     }
+    // A sample of every episode must be a valid scene: check both ends of the ranges now rather
+    // than fail in the middle of a run.
+    setup.config.randomization.validate_for(&setup.scene)?;
     Ok(())
 }
 

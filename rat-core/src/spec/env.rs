@@ -388,7 +388,8 @@ impl EnvSpec {
         check_non_negative(WHAT, "episode.init_noise.position_xy_m", n.position_xy_m)?;
         check_non_negative(WHAT, "episode.init_noise.yaw_rad", n.yaw_rad)?;
         check_non_negative(WHAT, "episode.init_noise.joint_rad", n.joint_rad)?;
-        self.episode.imu.validate()
+        self.episode.imu.validate()?;
+        crate::limits::check_env(self)
     }
 }
 

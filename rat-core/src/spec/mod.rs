@@ -64,6 +64,13 @@ pub(crate) fn parse_toml<T: DeserializeOwned>(
 }
 
 pub(crate) fn read_file(path: &Path) -> Result<String, SpecError> {
+    if let Some(bytes) = crate::limits::file_size_over(path, crate::limits::MAX_SPEC_FILE_BYTES) {
+        return Err(SpecError::TooLarge {
+            path: path.to_path_buf(),
+            bytes,
+            limit: crate::limits::MAX_SPEC_FILE_BYTES,
+        });
+    }
     std::fs::read_to_string(path).map_err(|source| SpecError::Io {
         path: path.to_path_buf(),
         source,

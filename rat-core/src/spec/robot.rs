@@ -377,7 +377,7 @@ impl RobotSpec {
         self.contact
             .body_friction
             .validate("contact.body_friction")?;
-        Ok(())
+        crate::limits::check_robot(self)
     }
 }
 

@@ -270,7 +270,7 @@ impl TerrainSpec {
                 check_positive(WHAT, &format!("{f}.friction.sliding"), fr.sliding)?;
             }
         }
-        Ok(())
+        crate::limits::check_terrain(self)
     }
 
     /// Height of the terrain surface under `(x, y)`: the highest of the ground (0) and every
