@@ -116,3 +116,114 @@ fn rat_bench_hosts_pybullet_workers() {
     assert_eq!(ra.trajectory, rb.trajectory);
     assert_eq!(ra.rl_steps, 5);
 }
+
+/// The pids of the direct children of process `parent` (from `/proc/*/stat`).
+fn children(parent: u32) -> Vec<u32> {
+    let mut out = vec![];
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
+            continue;
+        };
+        // The fields after the command (which may hold spaces) in parentheses: state, ppid.
+        let after = &stat[stat.rfind(')').map_or(0, |i| i + 1)..];
+        if after.split_whitespace().nth(1) == Some(parent.to_string().as_str()) {
+            out.push(pid);
+        }
+    }
+    out
+}
+
+#[test]
+fn training_with_two_envs_runs_two_workers_and_a_killed_worker_ends_the_run_cleanly() {
+    use std::io::Read;
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let ppo = std::fs::read_to_string(root.join("models/ppo.toml"))
+        .unwrap()
+        .replacen("n_steps = 512", "n_steps = 16", 1)
+        .replacen("batch_size = 64", "batch_size = 32", 1)
+        .replacen("n_epochs = 10", "n_epochs = 1", 1)
+        .replacen("policy_hidden = [64, 64]", "policy_hidden = [8]", 1)
+        .replacen("value_hidden = [64, 64]", "value_hidden = [8]", 1);
+    let env = std::fs::read_to_string(root.join("models/env.toml"))
+        .unwrap()
+        .replacen("max_rl_steps = 200", "max_rl_steps = 10", 1)
+        .replacen("settle_steps = 500", "settle_steps = 10", 1);
+    let (p, e) = (dir.path().join("ppo.toml"), dir.path().join("env.toml"));
+    std::fs::write(&p, ppo).unwrap();
+    std::fs::write(&e, env).unwrap();
+    let out = dir.path().join("run");
+    let mut child = rat_bench()
+        .args([
+            "train",
+            "--backend",
+            "pybullet",
+            "--terrain",
+            "flat",
+            "--envs",
+            "2",
+            "--rl-steps",
+            "1000000",
+            "--out",
+            out.to_str().unwrap(),
+            "--config",
+            p.to_str().unwrap(),
+            "--env",
+            e.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !out.join("checkpoint.json").exists() {
+        assert!(t0.elapsed() < Duration::from_secs(300), "no checkpoint");
+        assert!(child.try_wait().unwrap().is_none(), "training ended early");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // One worker process per parallel env.
+    let workers = children(child.id());
+    assert_eq!(workers.len(), 2, "worker processes: {workers:?}");
+    // SAFETY: SIGKILL to a worker process of the child this test started.
+    unsafe {
+        libc::kill(workers[1] as libc::pid_t, libc::SIGKILL);
+    }
+    let t1 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t1.elapsed() < Duration::from_secs(60),
+            "the run hangs after its worker died"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    assert_eq!(status.code(), Some(5), "{stderr}");
+    assert!(
+        stderr.contains("environment ")
+            && stderr.contains(", episode ")
+            && stderr.contains("worker process is gone"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    // The surviving worker does not outlive the run.
+    std::thread::sleep(Duration::from_millis(500));
+    let stat = std::fs::read_to_string(format!("/proc/{}/stat", workers[0])).unwrap_or_default();
+    assert!(
+        stat.is_empty() || stat.contains(") Z"),
+        "worker {} outlived the run: {stat}",
+        workers[0]
+    );
+}

@@ -252,11 +252,14 @@ pub enum TrainError {
         #[source]
         source: BackendError,
     },
-    /// An environment failed while stepping or resetting.
-    #[error("environment {env}: {source}")]
+    /// An environment failed while stepping or resetting (a diverged simulation, a PyBullet
+    /// worker process that died).
+    #[error("environment {env}, episode {episode}: {source}")]
     Env {
         /// Environment index.
         env: usize,
+        /// The environment's episode number (0-based) when it failed.
+        episode: u64,
         /// The env's error.
         #[source]
         source: EnvError,

@@ -57,6 +57,7 @@ impl<B: PhysicsBackend> Slot<B> {
             .reset(episode_seed)
             .map_err(|source| TrainError::Env {
                 env: self.k,
+                episode: self.episode,
                 source,
             })?;
         self.obs.clear();
@@ -76,6 +77,7 @@ impl<B: PhysicsBackend> Slot<B> {
         for a in state.actions.chunks_exact(act_dim) {
             let out = self.env.step(a).map_err(|source| TrainError::Env {
                 env: self.k,
+                episode: self.episode,
                 source,
             })?;
             self.episode_physics = out.info.physics_steps;
@@ -140,10 +142,11 @@ impl<B: PhysicsBackend> Slot<B> {
                 .map_err(|source| TrainError::Policy { env: k, source })?;
             seg.log_probs[t] = out.log_prob;
             seg.values[t] = out.value;
-            let step = self
-                .env
-                .step(action)
-                .map_err(|source| TrainError::Env { env: k, source })?;
+            let step = self.env.step(action).map_err(|source| TrainError::Env {
+                env: k,
+                episode: self.episode,
+                source,
+            })?;
             physics_steps += step.info.physics_steps.saturating_sub(self.episode_physics);
             self.episode_physics = step.info.physics_steps;
             self.actions.extend_from_slice(action);
