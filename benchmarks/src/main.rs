@@ -4,7 +4,7 @@
 use clap::{Parser, Subcommand};
 use rat_bench::BenchError;
 use rat_bench::cli::{
-    bench_step, conformance, curves, evaluate, gait, report, rollout, train, transfer,
+    bench_step, conformance, curves, evaluate, gait, replay, report, rollout, train, transfer,
 };
 use std::process::ExitCode;
 
@@ -28,6 +28,7 @@ enum Command {
     Train(train::TrainArgs),
     Evaluate(evaluate::EvaluateArgs),
     Gait(gait::GaitArgs),
+    Replay(replay::ReplayArgs),
     Curves(curves::CurvesArgs),
     Transfer(transfer::TransferArgs),
     Conformance(conformance::ConformanceArgs),
@@ -49,6 +50,7 @@ fn run(command: Command) -> Result<(), BenchError> {
         Command::Train(a) => train::run(a),
         Command::Evaluate(a) => evaluate::run(a),
         Command::Gait(a) => gait::run(a),
+        Command::Replay(a) => replay::run(a),
         Command::Curves(a) => curves::run(a),
         Command::Transfer(a) => transfer::run(a),
         Command::Conformance(a) => conformance::run(a),
@@ -59,7 +61,9 @@ fn run(command: Command) -> Result<(), BenchError> {
             let written = rat_mujoco::export::write_shipped(&dir).map_err(|e| match e {
                 rat_mujoco::export::ExportError::Spec(e) => BenchError::Spec(e),
                 rat_mujoco::export::ExportError::Model(e) => BenchError::Backend(e),
-                rat_mujoco::export::ExportError::Io { path, source } => BenchError::Io { path, source },
+                rat_mujoco::export::ExportError::Io { path, source } => {
+                    BenchError::Io { path, source }
+                }
             })?;
             for path in written {
                 println!("{}", path.display());

@@ -4,7 +4,7 @@
 //!
 //! The canonical scenes come from [`Engine::simulate_canonical`](rat_core::engine::Engine::simulate_canonical);
 //! an engine that does not build them gets the twin's figures alone. The engines run in parallel
-//! ([`jobs`](crate::jobs)); [`render::conformance`](crate::render::conformance) writes the report.
+//! ([`jobs`]); [`render::conformance`](crate::render::conformance) writes the report.
 
 use crate::error::EvalError;
 use crate::jobs::{self, Engines};

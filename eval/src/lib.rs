@@ -47,6 +47,7 @@
 //! Modules: [`policy`] (what is evaluated), [`evaluate`], [`stats`], [`crossing`], [`gait`],
 //! [`rollout`] (one timed episode, the step benchmark), [`jobs`] (the parallel runner),
 //! [`transfer`], [`conformance`], [`report`] (the main job), [`curves`] (training curves),
+//! [`replay`] (recorded rollouts on several engines as a self-contained 3D page),
 //! [`render`] (Markdown and SVG), [`registry`], [`error`].
 #![warn(missing_docs)]
 
@@ -60,6 +61,7 @@ pub mod jobs;
 pub mod policy;
 pub mod registry;
 pub mod render;
+pub mod replay;
 pub mod report;
 pub mod rollout;
 pub mod stats;

@@ -1,6 +1,6 @@
 //! The thin physics-backend trait every engine implements.
 //!
-//! A backend compiles a [`Scene`](crate::spec::Scene) (through [`RobotModel`](crate::model::RobotModel))
+//! A backend compiles a [`Scene`](crate::spec::Scene) (through [`RobotModel`])
 //! into its engine, then only steps, applies joint targets and reads sensors. Gait, kinematics,
 //! time clusters and reward stay in this crate, like dm_control's split of `Physics` and `Task`.
 //!
@@ -8,7 +8,8 @@
 
 use crate::error::{BackendError, DivergenceReason};
 use crate::leg::NUM_JOINTS;
-use nalgebra::{UnitQuaternion, Vector3};
+use crate::model::RobotModel;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 /// What the simulated sensors read at one instant.
 ///
@@ -155,6 +156,57 @@ pub trait PhysicsBackend: Send {
     /// # Errors
     /// [`BackendError::Snapshot`] if the snapshot does not fit this simulation.
     fn restore(&mut self, snapshot: &Self::Snapshot) -> Result<(), BackendError>;
+
+    /// Writes the world pose of every body frame of `model` (the robot this backend was built
+    /// from), in [`RobotModel::bodies`] order, into `out` (cleared first): frame origins in m,
+    /// orientations body to world, after the last step. For viewers and recorders: it must not
+    /// change the simulation (stepping afterwards continues exactly as without the call).
+    ///
+    /// The default computes them from [`sensors`](Self::sensors) with [`kinematic_body_poses`]
+    /// (the trunk frame from the IMU pose, the legs from the joint angles), which is exact for an
+    /// engine that simulates the tree in joint coordinates; the built-in engines report their own
+    /// bodies' poses.
+    ///
+    /// # Errors
+    /// [`BackendError`] when the engine cannot be read.
+    fn body_poses(
+        &mut self,
+        model: &RobotModel,
+        out: &mut Vec<Isometry3<f64>>,
+    ) -> Result<(), BackendError> {
+        let frame = self.sensors()?;
+        kinematic_body_poses(model, &frame, out);
+        Ok(())
+    }
+
+    /// Writes the world points of the robot-terrain contacts of the last step into `out`
+    /// (cleared first, m) and returns `true`, or returns `false` when the engine does not report
+    /// contact points (the default). Must not change the simulation.
+    ///
+    /// # Errors
+    /// [`BackendError`] when the engine cannot be read.
+    fn contact_points(&mut self, out: &mut Vec<Vector3<f64>>) -> Result<bool, BackendError> {
+        out.clear();
+        Ok(false)
+    }
+}
+
+/// The world poses of every body frame of `model` for the trunk pose and joint angles of `frame`
+/// (m, body to world), in [`RobotModel::bodies`] order, into `out` (cleared first): the default of
+/// [`PhysicsBackend::body_poses`]. The trunk frame is the IMU pose moved back by the IMU offset
+/// ([`RobotModel::imu_position`]); every other body follows by [`RobotModel::body_frames`].
+pub fn kinematic_body_poses(
+    model: &RobotModel,
+    frame: &SensorFrame,
+    out: &mut Vec<Isometry3<f64>>,
+) {
+    out.clear();
+    let r = frame.orientation;
+    let origin = frame.imu_position_world - r * model.imu_position;
+    for (p, angle) in model.body_frames(&frame.joint_positions) {
+        let q = r * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), angle);
+        out.push(Isometry3::from_parts(Translation3::from(origin + r * p), q));
+    }
 }
 
 impl<B: PhysicsBackend + ?Sized> PhysicsBackend for Box<B> {
@@ -182,6 +234,16 @@ impl<B: PhysicsBackend + ?Sized> PhysicsBackend for Box<B> {
     }
     fn restore(&mut self, snapshot: &Self::Snapshot) -> Result<(), BackendError> {
         (**self).restore(snapshot)
+    }
+    fn body_poses(
+        &mut self,
+        model: &RobotModel,
+        out: &mut Vec<Isometry3<f64>>,
+    ) -> Result<(), BackendError> {
+        (**self).body_poses(model, out)
+    }
+    fn contact_points(&mut self, out: &mut Vec<Vector3<f64>>) -> Result<bool, BackendError> {
+        (**self).contact_points(out)
     }
 }
 
@@ -316,6 +378,37 @@ mod tests {
                 quantity: "joint_velocities".into()
             })
         );
+    }
+
+    #[test]
+    fn kinematic_poses_put_the_trunk_frame_under_the_imu_and_the_feet_on_the_legs() {
+        let model = RobotModel::compile(&crate::spec::RobotSpec::shipped()).unwrap();
+        let mut q = [0.0; NUM_JOINTS];
+        q[0] = 0.3;
+        q[1] = -0.5;
+        let yaw = UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        let f = SensorFrame {
+            orientation: yaw,
+            imu_position_world: Vector3::new(1.0, 2.0, 0.06) + yaw * model.imu_position,
+            joint_positions: q,
+            ..SensorFrame::default()
+        };
+        let mut poses = vec![];
+        kinematic_body_poses(&model, &f, &mut poses);
+        assert_eq!(poses.len(), model.bodies.len());
+        assert!((poses[0].translation.vector - Vector3::new(1.0, 2.0, 0.06)).norm() < 1e-15);
+        // The LF foot point through the world poses equals the trunk-frame kinematics, rotated.
+        let foot = model.feet[0];
+        let trunk_frame = model.feet_in_trunk(&q)[0];
+        let world = poses[foot.body] * nalgebra::Point3::from(foot.tip);
+        let expected = Vector3::new(1.0, 2.0, 0.06) + yaw * trunk_frame;
+        assert!(
+            (world.coords - expected).norm() < 1e-12,
+            "{world} vs {expected}"
+        );
+        // The shank turns by hip + knee about the body y axis.
+        let rel = poses[0].rotation.inverse() * poses[foot.body].rotation;
+        assert!((rel.angle() - 0.2).abs() < 1e-12);
     }
 
     #[test]

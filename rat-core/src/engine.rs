@@ -61,7 +61,9 @@ use crate::canonical::{BodySample, CanonicalScene};
 use crate::env::Env;
 use crate::error::BackendError;
 use crate::leg::NUM_JOINTS;
+use crate::model::RobotModel;
 use crate::scene::CompiledScene;
+use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::any::Any;
 use std::fmt;
@@ -396,6 +398,16 @@ impl<B: PhysicsBackend + 'static> PhysicsBackend for Erased<B> {
                 message: "the snapshot was taken from another engine".into(),
             }),
         }
+    }
+    fn body_poses(
+        &mut self,
+        model: &RobotModel,
+        out: &mut Vec<Isometry3<f64>>,
+    ) -> Result<(), BackendError> {
+        self.0.body_poses(model, out)
+    }
+    fn contact_points(&mut self, out: &mut Vec<Vector3<f64>>) -> Result<bool, BackendError> {
+        self.0.contact_points(out)
     }
 }
 

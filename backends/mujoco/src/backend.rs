@@ -8,7 +8,8 @@ use mujoco_rs::prelude::{MjData, MjModel};
 use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
 use rat_core::error::{BackendError, DivergenceReason};
 use rat_core::leg::NUM_JOINTS;
-use rat_core::nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use rat_core::model::RobotModel;
+use rat_core::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rat_core::scene::CompiledScene;
 use std::sync::Arc;
 
@@ -460,6 +461,55 @@ impl PhysicsBackend for MujocoBackend {
             .map_err(|e| snap_err(self.recover(e).to_string()))?;
         self.time = self.data.time();
         self.forward()
+    }
+
+    /// `xpos` and `xquat` of the bodies named as `model`'s, after `mj_kinematics` (after
+    /// `mj_step` they still describe the state before the step). `mj_kinematics` writes only
+    /// quantities the next `mj_step` recomputes from `qpos`, so the simulation is unchanged.
+    ///
+    /// # Errors
+    /// [`BackendError::Engine`] if MuJoCo raises an error or the compiled model lacks a body of
+    /// `model`.
+    fn body_poses(
+        &mut self,
+        model: &RobotModel,
+        out: &mut Vec<Isometry3<f64>>,
+    ) -> Result<(), BackendError> {
+        let (m, d) = self.ptrs();
+        // SAFETY: valid model and data pointers; errors unwind into the guard.
+        guarded(|| unsafe { ffi::mj_kinematics(m, d) }).map_err(|e| self.recover(e))?;
+        out.clear();
+        let mj = self.model.mj();
+        let (xpos, xquat) = (self.data.xpos(), self.data.xquat());
+        for b in &model.bodies {
+            let id = mj
+                .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY, &b.name)
+                .ok_or_else(|| BackendError::Engine {
+                    backend: NAME.to_string(),
+                    message: format!("the compiled model has no body named `{}`", b.name),
+                })?;
+            let [x, y, z] = xpos[id];
+            let [w, i, j, k] = xquat[id];
+            out.push(Isometry3::from_parts(
+                Translation3::new(x, y, z),
+                UnitQuaternion::from_quaternion(Quaternion::new(w, i, j, k)),
+            ));
+        }
+        Ok(())
+    }
+
+    /// `pos` of every active robot-terrain contact of the last step (found at its start, the
+    /// midpoint between the two surfaces). Never fails.
+    fn contact_points(&mut self, out: &mut Vec<Vector3<f64>>) -> Result<bool, BackendError> {
+        out.clear();
+        let terrain = self.model.layout().terrain_geoms;
+        for c in self.data.contact() {
+            let [g1, g2] = c.geom;
+            if c.exclude == 0 && ((g1 < terrain) != (g2 < terrain)) {
+                out.push(Vector3::from(c.pos));
+            }
+        }
+        Ok(true)
     }
 }
 

@@ -32,6 +32,7 @@ pub(crate) mod ffi {
     unsafe extern "C-unwind" {
         pub fn mj_step(m: *const mjModel, d: *mut mjData);
         pub fn mj_forward(m: *const mjModel, d: *mut mjData);
+        pub fn mj_kinematics(m: *const mjModel, d: *mut mjData);
         pub fn mj_resetData(m: *const mjModel, d: *mut mjData);
         pub fn mj_setState(m: *const mjModel, d: *mut mjData, state: *const f64, sig: i32);
         pub fn mj_getState(m: *const mjModel, d: *const mjData, state: *mut f64, sig: i32);

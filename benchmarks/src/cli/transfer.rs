@@ -32,6 +32,11 @@ pub struct TransferArgs {
     /// Output directory (report.md, report.json, SVG plots).
     #[arg(long, default_value = "reports/transfer")]
     pub out: PathBuf,
+    /// Also record the notable cells (each policy's best and worst, every policy and terrain
+    /// where two engines disagree on pass or fail) as 3D replays in OUT/replays/, linked from
+    /// report.md (without: report.md gives the `rat-bench replay` command of each).
+    #[arg(long)]
+    pub replays: bool,
     /// Print the JSON report on stdout.
     #[arg(long)]
     pub json: bool,
@@ -70,7 +75,20 @@ pub fn run(a: TransferArgs) -> Result<(), BenchError> {
         threads: a.threads,
     };
     let evaluation = transfer::evaluate(&registry, &cfg)?;
-    transfer::render::write(&a.out, &evaluation, &cfg)?;
+    if a.replays {
+        let t0 = std::time::Instant::now();
+        let written = transfer::render::write_with_replays(&a.out, &evaluation, &cfg, &registry)?;
+        let bytes: usize = written.iter().map(|w| w.files.page_bytes).sum();
+        eprintln!(
+            "rat-bench: {} replays written to {} ({:.1} MB of pages) in {:.1} s",
+            written.len(),
+            a.out.join("replays").display(),
+            bytes as f64 / 1e6,
+            t0.elapsed().as_secs_f64()
+        );
+    } else {
+        transfer::render::write(&a.out, &evaluation, &cfg)?;
+    }
     if a.json {
         print_json(&evaluation.report);
     } else {

@@ -6,12 +6,15 @@
 //! - [`jobs`]: the episodes, one job each on the shared runner ([`crate::jobs`]);
 //! - [`metrics`]: the figures of a cell (policy, engine, terrain) against its reference;
 //! - [`reading`]: the report's verdicts in words;
-//! - [`render`]: Markdown, JSON and the SVG plots.
+//! - [`render`]: Markdown, JSON and the SVG plots;
+//! - [`replays`]: the notable cells (each policy's best and worst, engines disagreeing on pass or
+//!   fail) and their 3D replays.
 
 pub mod jobs;
 pub mod metrics;
 pub mod reading;
 pub mod render;
+pub mod replays;
 
 pub use jobs::EpisodeRecord;
 pub use metrics::{CellMetrics, RandomizationPair};
@@ -107,7 +110,7 @@ pub fn cells(cfg: &TransferConfig) -> Vec<CellKey> {
 }
 
 /// The scene of every policy on every terrain: `[policy][terrain]` (see
-/// [`episode_scene`](crate::evaluate::episode_scene)).
+/// [`episode_scene`]).
 ///
 /// # Errors
 /// [`EvalError::Spec`] for invalid specs.

@@ -1,11 +1,12 @@
 //! The transfer report as Markdown (`report.md`), JSON (`report.json`) and SVG plots.
 
+use super::replays::{self, WrittenNotable};
 use super::{Evaluation, TransferConfig, TransferReport};
 use crate::error::EvalError;
 use crate::render::svg::{Series, heatmap_svg, lines_svg, write_svg};
 use crate::render::{create_dir, fmt_opt};
 use crate::stats::mean;
-use rat_core::engine::EngineId;
+use rat_core::engine::{EngineId, Registry};
 use rat_core::io::atomic_write;
 use std::path::Path;
 
@@ -77,11 +78,51 @@ pub fn markdown(r: &TransferReport) -> String {
 /// Writes `report.md`, `report.json` and the SVG plots of `evaluation` (made with `cfg`) into
 /// `out`: a pass-rate heatmap per terrain, and per policy and terrain it was made for (every
 /// terrain for the trot) the body trajectories and LF foot paths of seed 0 on every engine.
+/// `report.md` ends with the notable replays ([`replays::notable`]) and the `rat-bench replay`
+/// command of each.
 ///
 /// # Errors
 /// [`EvalError::Io`] if `out` cannot be created, [`EvalError::Write`] or [`EvalError::Plot`] for a
 /// file.
 pub fn write(out: &Path, evaluation: &Evaluation, cfg: &TransferConfig) -> Result<(), EvalError> {
+    let notables = replays::notable(evaluation, cfg);
+    write_files(
+        out,
+        evaluation,
+        cfg,
+        &replays::markdown(&notables, cfg, out, false),
+    )
+}
+
+/// As [`write()`], and the notable replays recorded with the engines of `registry` into
+/// `out/replays/<policy>_<terrain>.html` (and `.json`), linked from `report.md`. The numbers of
+/// the report are the same as [`write()`]'s.
+///
+/// # Errors
+/// As [`write()`]; [`EvalError`] from the engines, env or policies of the replays.
+pub fn write_with_replays(
+    out: &Path,
+    evaluation: &Evaluation,
+    cfg: &TransferConfig,
+    registry: &Registry,
+) -> Result<Vec<WrittenNotable>, EvalError> {
+    let notables = replays::notable(evaluation, cfg);
+    let written = replays::write_all(registry, &notables, cfg, &out.join("replays"))?;
+    write_files(
+        out,
+        evaluation,
+        cfg,
+        &replays::markdown(&notables, cfg, out, true),
+    )?;
+    Ok(written)
+}
+
+fn write_files(
+    out: &Path,
+    evaluation: &Evaluation,
+    cfg: &TransferConfig,
+    replays_md: &str,
+) -> Result<(), EvalError> {
     let Evaluation {
         report: r,
         records,
@@ -92,7 +133,10 @@ pub fn write(out: &Path, evaluation: &Evaluation, cfg: &TransferConfig) -> Resul
     let json = serde_json::to_string_pretty(r)
         .expect("the report serialises (plain numbers, strings and options)");
     atomic_write(&out.join("report.json"), json.as_bytes())?;
-    atomic_write(&out.join("report.md"), markdown(r).as_bytes())?;
+    atomic_write(
+        &out.join("report.md"),
+        (markdown(r) + replays_md).as_bytes(),
+    )?;
     let engine_names: Vec<String> = r.backends.iter().map(|b| b.name().to_string()).collect();
     // Pass-rate heatmaps: source engine x target engine, per terrain (trained policies on their
     // own terrain; the trot as its own row).

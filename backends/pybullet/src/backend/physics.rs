@@ -9,6 +9,8 @@ use pyo3::prelude::*;
 use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
 use rat_core::error::BackendError;
 use rat_core::leg::NUM_JOINTS;
+use rat_core::model::RobotModel;
+use rat_core::nalgebra::{Isometry3, Vector3};
 use std::sync::Arc;
 
 impl PhysicsBackend for PyBulletBackend {
@@ -181,5 +183,26 @@ impl PhysicsBackend for PyBulletBackend {
         self.st = snapshot.dynamic;
         self.st.holding = false;
         Ok(())
+    }
+    /// The trunk from the base pose, the leg bodies from pybullet's link frames (forward
+    /// kinematics of the current joint angles, which leaves the simulation as it is).
+    ///
+    /// # Errors
+    /// [`BackendError::Engine`] for pybullet failures.
+    fn body_poses(
+        &mut self,
+        model: &RobotModel,
+        out: &mut Vec<Isometry3<f64>>,
+    ) -> Result<(), BackendError> {
+        self.read_body_poses(model, out)
+    }
+
+    /// `getContactPoints` of the robot: the points on the robot of its touching contacts.
+    ///
+    /// # Errors
+    /// [`BackendError::Engine`] for pybullet failures.
+    fn contact_points(&mut self, out: &mut Vec<Vector3<f64>>) -> Result<bool, BackendError> {
+        self.read_contact_points(out)?;
+        Ok(true)
     }
 }

@@ -12,7 +12,8 @@ use pyo3::types::PyTuple;
 use rat_core::backend::SensorFrame;
 use rat_core::error::{BackendError, DivergenceReason};
 use rat_core::leg::NUM_JOINTS;
-use rat_core::nalgebra::Vector3;
+use rat_core::model::RobotModel;
+use rat_core::nalgebra::{Isometry3, Translation3, Vector3};
 
 impl PyBulletBackend {
     /// Sends the servo command of `mode` for the coming step.
@@ -193,6 +194,99 @@ impl PyBulletBackend {
                 .map_err(engine_err("reading the state"))?;
         }
         Ok(())
+    }
+}
+
+impl PyBulletBackend {
+    /// Every body frame's world pose: the trunk's from the base's inertial frame (as the
+    /// sensors), each leg body's from `getLinkState(..., computeForwardKinematics=1)`'s URDF link
+    /// frame (items 4 and 5), which sits on the body's joint like the model's frame.
+    pub(super) fn read_body_poses(
+        &mut self,
+        model: &RobotModel,
+        out: &mut Vec<Isometry3<f64>>,
+    ) -> Result<(), BackendError> {
+        let err = engine_err("getLinkState");
+        Python::attach(|py| -> Result<(), BackendError> {
+            self.ensure_fresh(py)?;
+            out.clear();
+            let frame = self.st.frame;
+            let trunk = frame.imu_position_world - frame.orientation * self.imu;
+            out.push(Isometry3::from_parts(
+                Translation3::from(trunk),
+                frame.orientation,
+            ));
+            let kw = crate::client::kwargs!(py; "computeForwardKinematics" => 1)?;
+            for b in 1..model.bodies.len() {
+                let j = model
+                    .joints
+                    .iter()
+                    .position(|jm| jm.child == b)
+                    .ok_or_else(|| BackendError::Engine {
+                        backend: BACKEND.into(),
+                        message: format!(
+                            "body {} has no joint to its parent",
+                            model.bodies[b].name
+                        ),
+                    })?;
+                let state = self.client.call_kw(
+                    py,
+                    "getLinkState",
+                    (self.robot, self.joint_ids[j]),
+                    &kw,
+                )?;
+                let state = state.cast::<PyTuple>().map_err(|e| err(e.into()))?;
+                let pos = state
+                    .get_borrowed_item(4)
+                    .and_then(|v| vec3(&v))
+                    .map_err(&err)?;
+                let orn = state
+                    .get_borrowed_item(5)
+                    .and_then(|v| vec4(&v))
+                    .map_err(&err)?;
+                out.push(Isometry3::from_parts(
+                    Translation3::from(Vector3::from(pos)),
+                    quat_from_pb(orn),
+                ));
+            }
+            Ok(())
+        })
+    }
+
+    /// The robot's points (`positionOnA`) of its touching contacts (distance at most
+    /// [`CONTACT_DISTANCE_M`]) with the terrain.
+    pub(super) fn read_contact_points(
+        &mut self,
+        out: &mut Vec<Vector3<f64>>,
+    ) -> Result<(), BackendError> {
+        let err = engine_err("getContactPoints");
+        out.clear();
+        Python::attach(|py| -> Result<(), BackendError> {
+            let c = &self.client;
+            let contacts = c
+                .fns
+                .get_contact_points
+                .bind(py)
+                .call1((self.robot, -1, -2, -2, c.cid))
+                .map_err(&err)?;
+            if let Ok(list) = contacts.cast::<PyTuple>() {
+                for p in list.iter() {
+                    let p = p.cast_into::<PyTuple>().map_err(|e| err(e.into()))?;
+                    let distance: f64 = p
+                        .get_borrowed_item(8)
+                        .and_then(|v| v.extract())
+                        .map_err(&err)?;
+                    if distance <= CONTACT_DISTANCE_M {
+                        let on_robot = p
+                            .get_borrowed_item(5)
+                            .and_then(|v| vec3(&v))
+                            .map_err(&err)?;
+                        out.push(Vector3::from(on_robot));
+                    }
+                }
+            }
+            Ok(())
+        })
     }
 }
 

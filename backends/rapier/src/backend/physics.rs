@@ -8,6 +8,8 @@ use crate::world::WorldState;
 use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
 use rat_core::error::BackendError;
 use rat_core::leg::NUM_JOINTS;
+use rat_core::model::RobotModel;
+use rat_core::nalgebra::{Isometry3, Translation3, Vector3};
 
 impl PhysicsBackend for RapierBackend {
     type Snapshot = RapierSnapshot;
@@ -147,5 +149,60 @@ impl PhysicsBackend for RapierBackend {
         self.state = snapshot.state;
         self.poisoned = None;
         Ok(())
+    }
+
+    /// The Rapier bodies' poses, moved from their Rapier frames to the model's body frames (the
+    /// trunk's Rapier frame sits at its centre of mass). Never fails; reads only. `model` must be
+    /// the robot this backend was built from (its body count is this world's).
+    fn body_poses(
+        &mut self,
+        _model: &RobotModel,
+        out: &mut Vec<Isometry3<f64>>,
+    ) -> Result<(), BackendError> {
+        out.clear();
+        for (i, h) in self.model.robot.bodies.iter().enumerate() {
+            let pose = self.world.bodies[*h].position();
+            let rot = unit_quaternion(pose.rotation);
+            let offset = if i == 0 {
+                self.model.robot.trunk_com
+            } else {
+                Vector3::zeros()
+            };
+            let origin = vector3(pose.translation) - rot * offset;
+            out.push(Isometry3::from_parts(Translation3::from(origin), rot));
+        }
+        Ok(())
+    }
+
+    /// The touching points (signed distance at most zero) of every robot-terrain contact
+    /// manifold, on the robot's collider, in the world. Never fails; reads only.
+    fn contact_points(&mut self, out: &mut Vec<Vector3<f64>>) -> Result<bool, BackendError> {
+        out.clear();
+        for pair in self.world.narrow_phase.contact_pairs() {
+            if !pair.has_any_active_contact() {
+                continue;
+            }
+            let (robot, on_first) = if self.is_terrain_collider(pair.collider1) {
+                (pair.collider2, false)
+            } else if self.is_terrain_collider(pair.collider2) {
+                (pair.collider1, true)
+            } else {
+                continue;
+            };
+            let Some(collider) = self.world.colliders.get(robot) else {
+                continue;
+            };
+            let pose = collider.position();
+            for m in pair.manifolds() {
+                for p in &m.points {
+                    if f(p.dist) > 0.0 {
+                        continue;
+                    }
+                    let local = if on_first { p.local_p1 } else { p.local_p2 };
+                    out.push(vector3(pose.transform_point(local)));
+                }
+            }
+        }
+        Ok(true)
     }
 }
