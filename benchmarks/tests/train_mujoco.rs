@@ -5,16 +5,16 @@
 
 use rat_bench::BenchError;
 use rat_bench::train::{TrainOptions, TrainSummary, train};
+use rat_core::engine::AnyEngine;
 use rat_core::engine::EngineId;
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
-use rat_core::engine::AnyEngine;
 use rat_eval::registry::builtin;
-use std::sync::Arc;
 use rat_eval::rollout::rollout_report;
 use rat_policies::checkpoint::{Checkpoint, PolicyFile};
 use rat_policies::{PpoConfig, TrainSetup};
 use std::path::Path;
+use std::sync::Arc;
 
 fn setup() -> TrainSetup {
     let mut config = PpoConfig::shipped();

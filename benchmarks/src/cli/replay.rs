@@ -61,6 +61,8 @@ pub struct ReplayRunReport {
     pub ended: String,
     /// Wall-clock time of the recorded rollout, settling included (s).
     pub rollout_seconds: f64,
+    /// Thread CPU time of the recorded rollout (s).
+    pub rollout_cpu_seconds: f64,
 }
 
 /// The JSON object `rat-bench replay --json` prints.
@@ -84,6 +86,8 @@ pub struct ReplayReport {
     pub write_seconds: f64,
     /// The whole command from parsing the specs to the written page (s, wall clock).
     pub total_seconds: f64,
+    /// Thread CPU time of all rollouts (s; they run in parallel threads, one per engine).
+    pub rollouts_cpu_seconds: f64,
 }
 
 fn policy(arg: &str) -> Result<PolicySource, BenchError> {
@@ -141,19 +145,27 @@ pub fn run(a: ReplayArgs) -> Result<(), BenchError> {
                     None => "running".into(),
                 },
                 rollout_seconds: r.wall_seconds,
+                rollout_cpu_seconds: r.cpu_seconds,
             })
             .collect(),
         record_seconds: (t1 - t0).as_secs_f64(),
         write_seconds: (t2 - t1).as_secs_f64(),
         total_seconds: (t2 - t0).as_secs_f64(),
+        rollouts_cpu_seconds: rec.runs.iter().map(|r| r.cpu_seconds).sum(),
     };
     if a.json {
         print_json(&report);
     } else {
         for r in &report.runs {
             println!(
-                "{}: {} frames, {:.3} m, passed {}, {} ({:.2} s)",
-                r.engine, r.frames, r.distance_m, r.passed, r.ended, r.rollout_seconds
+                "{}: {} frames, {:.3} m, passed {}, {} ({:.2} s, {:.2} s CPU)",
+                r.engine,
+                r.frames,
+                r.distance_m,
+                r.passed,
+                r.ended,
+                r.rollout_seconds,
+                r.rollout_cpu_seconds
             );
         }
         println!(

@@ -4,12 +4,12 @@ use super::{SpecArgs, print_json, terrain};
 use crate::error::BenchError;
 use crate::train::{TrainOptions, TrainSummary, load_randomization, train};
 use clap::Args;
-use rat_core::spec::ActionSpace;
 use rat_core::engine::AnyEngine;
+use rat_core::spec::ActionSpace;
 use rat_eval::registry::builtin;
-use std::sync::Arc;
 use rat_policies::{PpoConfig, TrainSetup};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// Train a Gaussian MLP policy with PPO; writes checkpoint.json, policy.json, progress.csv and
 /// curve.svg into --out.

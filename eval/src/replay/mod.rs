@@ -45,8 +45,8 @@ use rat_core::engine::{EngineId, Registry};
 use rat_core::rollout::rollout;
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, Scene};
+use rat_core::timing::Stopwatch;
 use std::sync::Arc;
-use std::time::Instant;
 
 /// The frame rate of a replay unless told otherwise (Hz): a frame every 20 physics steps of 2 ms.
 pub const DEFAULT_FRAME_RATE_HZ: f64 = 25.0;
@@ -105,7 +105,9 @@ pub struct Recording {
     pub runs: Vec<RunRecording>,
 }
 
-/// Records the episode of `cfg.policy` from `cfg.seed` on every engine of `cfg.engines`.
+/// Records the episode of `cfg.policy` from `cfg.seed` on every engine of `cfg.engines`, the
+/// engines in parallel threads (one each; the runs are independent, so the recording does not
+/// depend on the threads).
 ///
 /// # Errors
 /// [`EvalError::Config`] for no engine or a frame rate that is not positive and finite, or one
@@ -131,8 +133,7 @@ pub fn record(registry: &Registry, cfg: &ReplayConfig) -> Result<Recording, Eval
     let stride = stride as u64;
     let model = Arc::new(scene.model().clone());
     let action_dim = scene.env().action_space.action_dim();
-    let mut runs = vec![];
-    for &engine in &cfg.engines {
+    let run = |engine: EngineId| -> Result<RunRecording, EvalError> {
         let compiled = registry.compile(engine, &scene)?;
         let mut env = compiled.env()?;
         env.add_observer(Recorder::new(
@@ -145,14 +146,38 @@ pub fn record(registry: &Registry, cfg: &ReplayConfig) -> Result<Recording, Eval
             action_dim,
         ));
         let mut policy = cfg.policy.instantiate();
-        let t0 = Instant::now();
+        let clock = Stopwatch::start();
         let summary = rollout(&mut env, policy.as_mut(), cfg.seed, None)?;
-        let wall = t0.elapsed().as_secs_f64();
+        let (wall, cpu) = (clock.wall_seconds(), clock.cpu_seconds());
         let recorder = env
             .remove_observer::<Recorder>()
             .expect("the recorder added above");
-        runs.push(recorder.finish(summary, wall)?);
-    }
+        Ok(recorder.finish(summary, wall, cpu)?)
+    };
+    // One thread per engine: the runs are independent, each as it would be alone.
+    let runs = std::thread::scope(|s| {
+        let handles: Vec<_> = cfg
+            .engines
+            .iter()
+            .map(|&engine| s.spawn(move || run(engine)))
+            .collect();
+        handles
+            .into_iter()
+            .enumerate()
+            .map(|(job, h)| {
+                h.join().unwrap_or_else(|panic| {
+                    Err(EvalError::JobPanicked {
+                        job,
+                        message: panic
+                            .downcast_ref::<String>()
+                            .cloned()
+                            .or_else(|| panic.downcast_ref::<&str>().map(|m| m.to_string()))
+                            .unwrap_or_default(),
+                    })
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()
+    })?;
     Ok(Recording {
         scene,
         policy: cfg.policy.label.clone(),

@@ -53,6 +53,9 @@ pub struct RunRecording {
     pub summary: RolloutSummary,
     /// Wall-clock time of the recorded rollout, settling included (s).
     pub wall_seconds: f64,
+    /// CPU time of the recording thread over the rollout (s): the engine's work where it runs
+    /// in this thread (all built-in engines in process), robust to a loaded machine.
+    pub cpu_seconds: f64,
 }
 
 impl RunRecording {
@@ -125,7 +128,7 @@ impl Recorder {
         }
     }
 
-    /// The recording, with the rollout's `summary` and wall time.
+    /// The recording, with the rollout's `summary`, wall and thread CPU time (s).
     ///
     /// # Errors
     /// The first [`BackendError`] the backend returned while being read (the frames after it
@@ -134,6 +137,7 @@ impl Recorder {
         self,
         summary: RolloutSummary,
         wall_seconds: f64,
+        cpu_seconds: f64,
     ) -> Result<RunRecording, BackendError> {
         if let Some(e) = self.error {
             return Err(e);
@@ -169,6 +173,7 @@ impl Recorder {
             events,
             summary,
             wall_seconds,
+            cpu_seconds,
         })
     }
 
