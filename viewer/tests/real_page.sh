@@ -6,7 +6,8 @@
 #                             [--screenshot PNG] [--report JSON] [--keep DIR]
 #
 # Builds rat-bench first (`cargo build --bins`, Rapier alone; `--all-features`: MuJoCo, Rapier and
-# PyBullet, which need scripts/setup-venv.sh; RAT_BENCH=/path/to/rat-bench skips the build).
+# PyBullet as `cargo test --workspace --all-features --no-run` builds it, which needs
+# scripts/setup-venv.sh; RAT_BENCH=/path/to/rat-bench skips the build).
 # Checks the page is under 5 MB, then every check of browser_test.py: no console errors, the trunk
 # of each engine drawn where its recorded pose projects at three slider times and moving by the
 # recorded distance, the engines' trunks apart on the screen by their recorded separation in the
@@ -26,7 +27,7 @@ report=""
 keep=""
 while [ $# -gt 0 ]; do
   case "$1" in
-    --all-features) features=(--workspace --all-features); shift ;;
+    --all-features) features=(--all-features); shift ;;
     --release) profile=release; shift ;;
     --terrain) terrain="$2"; shift 2 ;;
     --rl-steps) rl_steps="$2"; shift 2 ;;
@@ -58,10 +59,17 @@ fi
 
 bin="${RAT_BENCH:-}"
 if [ -z "$bin" ]; then
-  echo "== cargo build --bins ${features[*]} (${profile})"
-  flags=(--bins "${features[@]}")
+  # With every engine: the binary the test suite builds (`cargo test --workspace --all-features`
+  # builds rat-bench for its CLI tests with the same features), so that after the suite this is
+  # a no-op rather than a second build of the dependencies with other features.
+  if [ ${#features[@]} -gt 0 ]; then
+    flags=(test --no-run --workspace --all-features)
+  else
+    flags=(build --bins)
+  fi
   [ "$profile" = release ] && flags+=(--release)
-  (cd "$root" && cargo build -q "${flags[@]}")
+  echo "== cargo ${flags[*]}"
+  (cd "$root" && cargo "${flags[0]}" -q "${flags[@]:1}")
   bin="$root/target/$profile/rat-bench"
 fi
 

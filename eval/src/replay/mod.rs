@@ -122,14 +122,15 @@ pub fn record(registry: &Registry, cfg: &ReplayConfig) -> Result<Recording, Eval
     }
     let scene = episode_scene(&cfg.scene, cfg.policy.env_spec(&cfg.env), cfg.rl_steps)?;
     let dt = scene.timestep_s();
-    let stride = (1.0 / (cfg.frame_rate_hz * dt)).round();
-    if !(cfg.frame_rate_hz.is_finite() && cfg.frame_rate_hz > 0.0 && stride >= 1.0) {
+    if !(cfg.frame_rate_hz.is_finite() && cfg.frame_rate_hz > 0.0 && cfg.frame_rate_hz * dt <= 1.0)
+    {
         return Err(EvalError::Config {
             field: "frame_rate_hz",
             value: cfg.frame_rate_hz.to_string(),
             reason: "a positive rate (Hz) at most 1 / timestep",
         });
     }
+    let stride = (1.0 / (cfg.frame_rate_hz * dt)).round().max(1.0);
     let stride = stride as u64;
     let model = Arc::new(scene.model().clone());
     let action_dim = scene.env().action_space.action_dim();
