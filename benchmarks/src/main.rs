@@ -4,7 +4,7 @@
 use clap::{Parser, Subcommand};
 use rat_bench::BenchError;
 use rat_bench::cli::{
-    bench_step, conformance, curves, evaluate, gait, report, rollout, train, transfer,
+    bench_step, conformance, curves, evaluate, gait, replay, report, rollout, train, transfer,
 };
 use rat_bench::error::ExitStatus;
 use std::io::Write;
@@ -40,6 +40,7 @@ enum Command {
     Train(train::TrainArgs),
     Evaluate(evaluate::EvaluateArgs),
     Gait(gait::GaitArgs),
+    Replay(replay::ReplayArgs),
     Curves(curves::CurvesArgs),
     Transfer(transfer::TransferArgs),
     Conformance(conformance::ConformanceArgs),
@@ -61,6 +62,7 @@ fn run(command: Command) -> Result<(), BenchError> {
         Command::Train(a) => train::run(a),
         Command::Evaluate(a) => evaluate::run(a),
         Command::Gait(a) => gait::run(a),
+        Command::Replay(a) => replay::run(a),
         Command::Curves(a) => curves::run(a),
         Command::Transfer(a) => transfer::run(a),
         Command::Conformance(a) => conformance::run(a),
