@@ -114,6 +114,7 @@ pub fn run(a: ReplayArgs) -> Result<(), BenchError> {
     let specs = a.specs.load()?;
     let scene = specs.scene(&terrain(&a.terrain)?);
     specs.compile(scene.clone(), policy.env_spec(&specs.env))?;
+    let _lock = crate::lock::OutLock::acquire(&a.out)?;
     let cfg = ReplayConfig {
         engines,
         seed: a.seed,
@@ -154,10 +155,10 @@ pub fn run(a: ReplayArgs) -> Result<(), BenchError> {
         rollouts_cpu_seconds: rec.runs.iter().map(|r| r.cpu_seconds).sum(),
     };
     if a.json {
-        print_json(&report);
+        print_json(&report)?;
     } else {
         for r in &report.runs {
-            println!(
+            crate::output::outln(&format!(
                 "{}: {} frames, {:.3} m, passed {}, {} ({:.2} s, {:.2} s CPU)",
                 r.engine,
                 r.frames,
@@ -166,16 +167,16 @@ pub fn run(a: ReplayArgs) -> Result<(), BenchError> {
                 r.ended,
                 r.rollout_seconds,
                 r.rollout_cpu_seconds
-            );
+            ))?;
         }
-        println!(
+        crate::output::outln(&format!(
             "wrote {} ({:.2} MB) and {} ({:.2} MB) in {:.2} s",
             report.page.display(),
             report.page_bytes as f64 / 1e6,
             report.recording.display(),
             report.recording_bytes as f64 / 1e6,
             report.total_seconds
-        );
+        ))?;
     }
     Ok(())
 }

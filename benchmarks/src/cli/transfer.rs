@@ -93,13 +93,13 @@ pub fn run(a: TransferArgs) -> Result<(), BenchError> {
         let t0 = std::time::Instant::now();
         let written = transfer::render::write_with_replays(&a.out, &evaluation, &cfg, &registry)?;
         let bytes: usize = written.iter().map(|w| w.files.page_bytes).sum();
-        eprintln!(
-            "rat-bench: {} replays written to {} ({:.1} MB of pages) in {:.1} s",
+        crate::output::note(&format!(
+            "{} replays written to {} ({:.1} MB of pages) in {:.1} s",
             written.len(),
             a.out.join("replays").display(),
             bytes as f64 / 1e6,
             t0.elapsed().as_secs_f64()
-        );
+        ))?;
     } else {
         transfer::render::write(&a.out, &evaluation, &cfg)?;
     }
