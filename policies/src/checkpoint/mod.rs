@@ -23,7 +23,7 @@
 //!
 //! # Atomic writes
 //!
-//! [`atomic_write`](rat_core::io::atomic_write) writes a temporary file in the target's directory, flushes it to disk (`fsync`),
+//! [`atomic_write`] writes a temporary file in the target's directory, flushes it to disk (`fsync`),
 //! renames it over the target and syncs the directory: at every instant the target is either the
 //! complete old file or the complete new one, so a run killed while saving keeps its previous
 //! checkpoint.
