@@ -47,14 +47,15 @@ fn nan_in_qvel_is_a_divergence_then_the_backend_recovers() {
     assert!(b.sensors().unwrap().non_finite().is_none());
 }
 
-/// Absurd servo gains without armature: the explicit position gain is far past the stability
-/// limit at 2 ms and the simulation blows up.
+/// The stiffest servos a robot spec accepts (kp 1e5 N m/rad, 1e3 N m), without armature or
+/// damping: the explicit position gain is far past the stability limit at 2 ms and the simulation
+/// blows up (the spec's bounds keep the gains below what overflows, not below what is unstable).
 #[test]
 fn absurd_gains_diverge_with_a_reason_and_end_the_episode() {
     let mut scene = Scene::shipped("flat").unwrap();
-    scene.robot.legs.front.kp_nm_per_rad = 1e9;
-    scene.robot.legs.hind.kp_nm_per_rad = 1e9;
-    scene.robot.servo.torque_limit_nm = 1e12;
+    scene.robot.legs.front.kp_nm_per_rad = 1e5;
+    scene.robot.legs.hind.kp_nm_per_rad = 1e5;
+    scene.robot.servo.torque_limit_nm = 1e3;
     scene.robot.servo.armature_kgm2 = 0.0;
     scene.robot.servo.kd_nms_per_rad = 0.0;
     scene.robot.servo.joint_damping_nms_per_rad = 0.0;

@@ -15,6 +15,18 @@ fn backend(scene: &Scene) -> (RapierBackend, rat_core::backend::InitialState) {
     (env.into_backend(), init)
 }
 
+/// The stiffest servos a robot spec accepts (kp 1e5 N m/rad, 1e3 N m), without armature or
+/// damping: unstable at 2 ms (the spec's bounds keep values below what overflows an engine, not
+/// below what is unstable).
+fn stiff_servos(scene: &mut Scene) {
+    scene.robot.legs.front.kp_nm_per_rad = 1e5;
+    scene.robot.legs.hind.kp_nm_per_rad = 1e5;
+    scene.robot.servo.torque_limit_nm = 1e3;
+    scene.robot.servo.armature_kgm2 = 0.0;
+    scene.robot.servo.kd_nms_per_rad = 0.0;
+    scene.robot.servo.joint_damping_nms_per_rad = 0.0;
+}
+
 fn out_of_bounds(e: &BackendError) -> Option<(&str, f64, f64)> {
     match e {
         BackendError::Diverged {
@@ -51,26 +63,25 @@ fn a_robot_buried_in_the_ground_is_a_penetration_blow_up() {
 #[test]
 fn absurd_speeds_and_non_finite_states_are_divergences() {
     let mut scene = Scene::shipped("flat").unwrap();
-    scene.robot.simulation.gravity_mps2 = 1e5;
+    stiff_servos(&mut scene);
     let (mut b, init) = backend(&scene);
     b.reset(&init).unwrap();
+    // Every servo commanded 2.5 rad away: the trunk is flung off at hundreds of m/s.
+    b.set_joint_targets(&init.joint_targets.map(|t| t + 2.5));
     let e = b.step().unwrap_err();
     let (quantity, value, _) = out_of_bounds(&e).unwrap_or_else(|| panic!("{e}"));
     assert!(quantity.contains("trunk speed") && value > 25.0, "{e}");
+    match e {
+        BackendError::Diverged { sim_time_s, .. } => assert!((sim_time_s - 0.002).abs() < 1e-12),
+        e => panic!("{e}"),
+    }
 
-    // So large that Rapier's own state overflows: it quarantines the bodies, reported as such.
+    // Values that would overflow Rapier's own state (where it quarantines the bodies) no longer
+    // reach it: the robot spec's bounds reject them, naming the field.
+    let mut scene = Scene::shipped("flat").unwrap();
     scene.robot.simulation.gravity_mps2 = 1e200;
-    let (mut b, init) = backend(&scene);
-    b.reset(&init).unwrap();
-    match b.step().unwrap_err() {
-        BackendError::Diverged {
-            reason: DivergenceReason::NonFinite { quantity },
-            sim_time_s,
-            ..
-        } => {
-            assert!(quantity.contains("quarantined"), "{quantity}");
-            assert!((sim_time_s - 0.002).abs() < 1e-12);
-        }
+    match CompiledScene::new(scene, EnvSpec::shipped()).unwrap_err() {
+        SpecError::Invalid { field, .. } => assert_eq!(field, "simulation.gravity_mps2"),
         e => panic!("{e}"),
     }
 }
@@ -78,7 +89,7 @@ fn absurd_speeds_and_non_finite_states_are_divergences() {
 #[test]
 fn the_env_ends_a_diverging_episode() {
     let mut scene = Scene::shipped("flat").unwrap();
-    scene.robot.simulation.gravity_mps2 = 1e5;
+    stiff_servos(&mut scene);
     let mut spec = EnvSpec::shipped();
     spec.episode.settle_steps = 0;
     let scene = CompiledScene::new(scene, spec.clone()).unwrap();
