@@ -61,6 +61,18 @@ fn mapping(c: &mut Criterion) {
             )
         })
     });
+    // The faithful twin: parametric timing, motor angles as servo targets.
+    let faithful = ActionMapper::new(&RobotSpec::faithful(), &EnvSpec::faithful()).unwrap();
+    c.bench_function("mapping_ik_4_legs_faithful", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            black_box(
+                faithful
+                    .map(black_box(k), black_box([0.9, 1.0, 0.8, 0.95]))
+                    .unwrap(),
+            )
+        })
+    });
 }
 
 fn filter(c: &mut Criterion) {

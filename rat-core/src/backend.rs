@@ -25,7 +25,8 @@ pub struct SensorFrame {
     pub orientation: UnitQuaternion<f64>,
     /// IMU position in the world (m). For metrics only: the robot has no such sensor.
     pub imu_position_world: Vector3<f64>,
-    /// Joint angles in the crate-wide joint order (rad).
+    /// Angles of the eight servo joints in the crate-wide joint order (rad): hip and knee (rigid
+    /// twin), m1 and m2 (faithful twin).
     pub joint_positions: [f64; NUM_JOINTS],
     /// Joint velocities (rad/s).
     pub joint_velocities: [f64; NUM_JOINTS],
@@ -119,7 +120,11 @@ pub trait PhysicsBackend: Send {
     /// [`BackendError`] if the engine rejects the state.
     fn reset(&mut self, initial: &InitialState) -> Result<(), BackendError>;
 
-    /// Sets the servo targets for the following steps (rad, crate-wide joint order).
+    /// Sets the targets of the eight servos for the following steps (rad, crate-wide joint order):
+    /// for the rigid twin the hip and knee joint angles, for the faithful twin
+    /// ([`Mechanism::Tendon`](crate::model::Mechanism::Tendon)) the hip servo's and reel servo's
+    /// motor angles m1, m2 (the knee then follows the tendon and its spring). A servo joint is
+    /// `RobotModel::joints[j]`, whatever it drives.
     fn set_joint_targets(&mut self, targets: &[f64; NUM_JOINTS]);
 
     /// Advances one timestep.

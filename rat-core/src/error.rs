@@ -213,6 +213,17 @@ pub enum BackendError {
         /// The engine's or compiler's message.
         message: String,
     },
+    /// The robot uses a part this engine does not implement yet (e.g. the faithful twin's tendons
+    /// on an engine whose port of them has not landed).
+    #[error(
+        "{backend} does not support {part} yet; run this robot on an engine that does (mujoco)"
+    )]
+    Unsupported {
+        /// Backend name.
+        backend: String,
+        /// The unsupported part of the robot, e.g. `"the faithful twin's leg tendons"`.
+        part: String,
+    },
     /// A setting or option of the backend itself (not of the specs) lies outside its range.
     #[error("{backend}: invalid setting `{field}` = {value}: {reason}")]
     Invalid {

@@ -5,6 +5,7 @@
 //!
 //! - [`spec`]: serde specs of robot, terrain, gait and environment, loaded from `models/`;
 //! - [`model`]: the robot compiled into rigid bodies with inertias, identical for every engine;
+//! - [`tendon`]: the faithful twin's leg tendon (closed form, moment arms, limit penalty);
 //! - [`kinematics`]: closed-form leg IK/FK (eq. 8) and the motor-to-joint transmission;
 //! - [`mapping`]: the hierarchical action mapping (eq. 2-7) from 4 ratios to 8 joint targets;
 //! - [`cluster`]: time clusters (eq. 9) and the timing pool's filters (eq. 10-11);
@@ -41,6 +42,7 @@ pub mod randomization;
 pub mod rollout;
 pub mod scene;
 pub mod spec;
+pub mod tendon;
 #[cfg(feature = "testing")]
 pub mod testing;
 pub mod timing;

@@ -21,9 +21,12 @@
 
 use crate::cluster::TimeCluster;
 use crate::error::{KinematicsError, SpecError};
-use crate::kinematics::{IkParams4, LegGeometry, MotorSignals, PlanePoint, clip_motors, solve4};
+use crate::kinematics::{
+    IkParams4, JointAngles, LegGeometry, MotorSignals, PlanePoint, clip_motors, solve4,
+};
 use crate::leg::{Leg, NUM_JOINTS};
-use crate::spec::{CurveSpec, EnvSpec, RobotSpec};
+use crate::model::Mechanism;
+use crate::spec::{CurveSpec, CurveTiming, EnvSpec, RobotSpec, TiltPivot};
 use std::f64::consts::PI;
 
 /// One predefined closed foot curve (the boundary `B(theta)` of eq. 2) with its tilt.
@@ -35,11 +38,13 @@ pub struct MotionCurve {
     stance_depth: f64,
     cos_tilt: f64,
     sin_tilt: f64,
+    timing: CurveTiming,
+    pivot: TiltPivot,
 }
 
 impl MotionCurve {
-    /// The curve of a spec.
-    pub(crate) fn new(spec: &CurveSpec) -> Self {
+    /// The curve of a spec, with the timing and tilt pivot of its [`CurvesSpec`](crate::spec::CurvesSpec).
+    pub(crate) fn new(spec: &CurveSpec, timing: CurveTiming, pivot: TiltPivot) -> Self {
         let (s, c) = spec.tilt_deg.to_radians().sin_cos();
         MotionCurve {
             centre: PlanePoint::new(spec.centre_m[0], spec.centre_m[1]),
@@ -48,12 +53,47 @@ impl MotionCurve {
             stance_depth: spec.stance_depth_m,
             cos_tilt: c,
             sin_tilt: s,
+            timing,
+            pivot,
         }
     }
 
-    /// Motion centre `C` relative to the hip (m).
+    /// Motion centre relative to the hip (m): `C`, turned by the tilt when the tilt turns about
+    /// the hip.
     pub fn centre(&self) -> PlanePoint {
-        self.centre
+        match self.pivot {
+            TiltPivot::Centre => self.centre,
+            TiltPivot::Hip => self.tilt(self.centre.x, self.centre.z),
+        }
+    }
+
+    /// The tilt as a rotation about `+y` of a leg-plane vector.
+    #[inline]
+    fn tilt(&self, x: f64, z: f64) -> PlanePoint {
+        PlanePoint::new(
+            x * self.cos_tilt + z * self.sin_tilt,
+            -x * self.sin_tilt + z * self.cos_tilt,
+        )
+    }
+
+    /// The target's offset from [`centre`](Self::centre) at `a = 1` for phase `theta`: unit
+    /// direction and length (m). Polar timing: eq. 7's `B(theta)` along the polar angle; parametric
+    /// timing: the half-ellipse point of parametric angle `theta`.
+    pub(crate) fn offset(&self, theta: f64) -> (PlanePoint, f64) {
+        match self.timing {
+            CurveTiming::Polar => (self.direction(theta), self.boundary_radius(theta)),
+            CurveTiming::Parametric => {
+                let (s, c) = theta.sin_cos();
+                let r = if s >= 0.0 {
+                    self.swing_height
+                } else {
+                    self.stance_depth
+                };
+                let (x, z) = (-self.half_length * c, r * s);
+                let n = x.hypot(z);
+                (self.tilt(x / n, z / n), n)
+            }
+        }
     }
 
     /// `B(theta)`: polar radius of the untilted curve at phase `theta` (m): the half-ellipse with
@@ -80,11 +120,13 @@ impl MotionCurve {
         )
     }
 
-    /// Eq. 4 and 7: the foot target for phase `theta` and radius ratio `a` (m).
+    /// Eq. 4 and 7 (or the authors' parametric timing): the foot target for phase `theta` and
+    /// ratio `a` (m).
     pub fn point(&self, theta: f64, a: f64) -> PlanePoint {
-        let rho = a * self.boundary_radius(theta);
-        let d = self.direction(theta);
-        PlanePoint::new(self.centre.x + rho * d.x, self.centre.z + rho * d.z)
+        let (d, r) = self.offset(theta);
+        let rho = a * r;
+        let c = self.centre();
+        PlanePoint::new(c.x + rho * d.x, c.z + rho * d.z)
     }
 }
 
@@ -137,6 +179,12 @@ pub struct ActionMapper {
     cluster: TimeCluster,
     command_range: (f64, f64),
     radius_scale: f64,
+    /// What the servo targets are: joint angles (rigid twin) or motor angles (faithful twin).
+    mechanism: Mechanism,
+    /// Motor angle m1 per unit of the paper's motor signal `q1` (faithful twin): `-1` front, `+1`
+    /// hind (m1 turns the thigh about `+y`, `q1` is the front thigh's forward swing and the hind
+    /// thigh's backward one).
+    m1_per_q1: [f64; 4],
 }
 
 impl ActionMapper {
@@ -170,16 +218,20 @@ impl ActionMapper {
         ];
         for leg in Leg::ALL {
             let geometry = robot.geometry(leg)?;
-            let curve = MotionCurve::new(env.curves.of(leg.kind()));
+            let curve = MotionCurve::new(
+                env.curves.of(leg.kind()),
+                env.curves.timing,
+                env.curves.tilt_about,
+            );
             let phi = env.gait.phase_offsets[leg.index()];
             let table: Vec<CurveSample> = (0..n)
                 .map(|k| {
                     let th = phase(u64::from(k), n, phi);
-                    let d = curve.direction(th);
+                    let (d, r) = curve.offset(th);
                     CurveSample {
                         dir_x: d.x,
                         dir_z: d.z,
-                        radius: scale * curve.boundary_radius(th),
+                        radius: scale * r,
                     }
                 })
                 .collect();
@@ -215,6 +267,15 @@ impl ActionMapper {
             cluster,
             command_range: (lo, hi),
             radius_scale: scale,
+            mechanism: if robot.faithful.is_some() {
+                Mechanism::Tendon
+            } else {
+                Mechanism::Rigid
+            },
+            m1_per_q1: Leg::ALL.map(|l| match l.kind() {
+                crate::leg::LegKind::Front => -1.0,
+                crate::leg::LegKind::Hind => 1.0,
+            }),
         })
     }
 
@@ -308,11 +369,13 @@ impl ActionMapper {
                 lo,
                 hi,
             );
-            let (hip, knee) = if n == 0 {
-                (solved.hip[i], solved.knee[i])
-            } else {
-                let j = self.legs[i].geometry.motors_to_joints(m).joints;
-                (j.hip, j.knee)
+            let (hip, knee) = match self.mechanism {
+                Mechanism::Tendon => (self.m1_per_q1[i] * m.q1, m.q2),
+                Mechanism::Rigid if n == 0 => (solved.hip[i], solved.knee[i]),
+                Mechanism::Rigid => {
+                    let j = self.legs[i].geometry.motors_to_joints(m).joints;
+                    (j.hip, j.knee)
+                }
             };
             out.targets[2 * i] = hip;
             out.targets[2 * i + 1] = knee;
@@ -347,13 +410,9 @@ impl ActionMapper {
         let g = &self.legs[i].geometry;
         let sol = g.inverse(p)?;
         let (m, n) = clip_motors(sol.motors, self.command_range.0, self.command_range.1);
-        let joints = if n == 0 {
-            sol.joints
-        } else {
-            g.motors_to_joints(m).joints
-        };
-        out.targets[2 * i] = joints.hip;
-        out.targets[2 * i + 1] = joints.knee;
+        let t = self.servo_targets(i, m, if n == 0 { Some(sol.joints) } else { None });
+        out.targets[2 * i] = t[0];
+        out.targets[2 * i + 1] = t[1];
         out.motors[i] = m;
         out.clipped += n;
         Ok(())
@@ -376,11 +435,29 @@ impl ActionMapper {
                 self.command_range.1,
             );
             clipped += n;
-            let j = self.legs[i].geometry.motors_to_joints(m).joints;
-            targets[2 * i] = j.hip;
-            targets[2 * i + 1] = j.knee;
+            let t = self.servo_targets(i, m, None);
+            targets[2 * i] = t[0];
+            targets[2 * i + 1] = t[1];
         }
         (targets, clipped)
+    }
+
+    /// The two servo targets of leg `i` for clipped motor signals `m`: joint angles through the
+    /// transmission (rigid twin; `joints` when already known) or the motor angles (faithful twin).
+    #[inline]
+    fn servo_targets(&self, i: usize, m: MotorSignals, joints: Option<JointAngles>) -> [f64; 2] {
+        match self.mechanism {
+            Mechanism::Tendon => [self.m1_per_q1[i] * m.q1, m.q2],
+            Mechanism::Rigid => {
+                let j = joints.unwrap_or_else(|| self.legs[i].geometry.motors_to_joints(m).joints);
+                [j.hip, j.knee]
+            }
+        }
+    }
+
+    /// What the servo targets of this mapper are.
+    pub fn mechanism(&self) -> Mechanism {
+        self.mechanism
     }
 }
 
@@ -561,5 +638,69 @@ mod tests {
     fn phase_wraps() {
         assert!((phase(188, 376, 0.5) - 0.0).abs() < 1e-12);
         assert!((phase(94, 376, 0.0) - PI / 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn parametric_timing_tilted_about_the_hip_is_the_authors_curve() {
+        // docs/authors-model.md section 11: target = Rot(tilt) (C + a (-Rx cos t, R sin t)) about
+        // the hip; the tilted centres are front (+1.6, -45.0) mm and hind (-4.4, -49.8) mm.
+        let robot = RobotSpec::faithful();
+        let env = EnvSpec::faithful();
+        let m = ActionMapper::new(&robot, &env).unwrap();
+        let f = m.curve(Leg::LF).centre();
+        assert!(
+            (f.x - 0.00157).abs() < 5e-5 && (f.z + 0.04497).abs() < 5e-5,
+            "{f:?}"
+        );
+        let h = m.curve(Leg::LH).centre();
+        assert!(
+            (h.x + 0.00436).abs() < 5e-5 && (h.z + 0.04981).abs() < 5e-5,
+            "{h:?}"
+        );
+        let n = u64::from(m.cluster().steps_per_cycle());
+        for leg in Leg::ALL {
+            let cs = env.curves.of(leg.kind());
+            let (s, c) = cs.tilt_deg.to_radians().sin_cos();
+            let phi = env.gait.phase_offsets[leg.index()];
+            for k in 0..n {
+                for a in [0.3, 1.0] {
+                    let t = phase(k, n as u32, phi);
+                    let r = if t.sin() >= 0.0 {
+                        cs.swing_height_m
+                    } else {
+                        cs.stance_depth_m
+                    };
+                    let (x, z) = (
+                        cs.centre_m[0] - a * cs.half_length_m * t.cos(),
+                        cs.centre_m[1] + a * r * t.sin(),
+                    );
+                    let want = (x * c + z * s, -x * s + z * c);
+                    let got = m.foot_target(leg, k, a);
+                    assert!(
+                        (got.x - want.0).abs() < 1e-12 && (got.z - want.1).abs() < 1e-12,
+                        "{leg} {k}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_faithful_twin_gets_motor_angles_as_servo_targets() {
+        let m = ActionMapper::new(&RobotSpec::faithful(), &EnvSpec::faithful()).unwrap();
+        assert_eq!(m.mechanism(), Mechanism::Tendon);
+        for k in [0, 47, 200] {
+            let out = m.map(k, [1.0; 4]).unwrap();
+            assert_eq!(out.clipped, 0);
+            for leg in Leg::ALL {
+                let i = leg.index();
+                // m1 turns the thigh about +y (the hip joint angle), m2 is the paper's q2.
+                let sol = m.geometry(leg).inverse(out.feet[i]).unwrap();
+                assert!((out.targets[2 * i] - sol.joints.hip).abs() < 1e-12, "{leg}");
+                assert_eq!(out.targets[2 * i + 1], out.motors[i].q2);
+            }
+        }
+        // The rigid twin keeps joint-angle targets.
+        assert_eq!(mapper().mechanism(), Mechanism::Rigid);
     }
 }

@@ -1,11 +1,12 @@
 //! The compiled robot: a kinematic tree of rigid bodies with masses, inertias, geoms and servo
 //! joints, computed once from a [`RobotSpec`] so that every backend builds the *same* robot.
 //!
-//! Body 0 is the trunk (a free body); then per leg `l` (order LF, RF, LH, RH) the thigh is body
+//! Rigid twin: body 0 is the trunk (a free body); then per leg `l` (order LF, RF, LH, RH) the thigh is body
 //! `1 + 2 l` and the shank (with the foot) body `2 + 2 l`. Joint `j` of the crate-wide order connects
 //! body `1 + j` to its parent. Body frames are parallel to the trunk frame at zero joint angles; the
 //! thigh frame's origin is the hip axis, the shank frame's origin the knee axis. Capsules are along
-//! their geom's local `z`.
+//! their geom's local `z`. The faithful twin's layout (four bodies per leg, passive knees and
+//! ankles, tendons) is described in `model/faithful.rs` ([`Mechanism::Tendon`]).
 //!
 //! ```
 //! use rat_core::model::RobotModel;
@@ -19,6 +20,13 @@ use crate::error::SpecError;
 use crate::kinematics::{JointAngles, LegGeometry, MotorSignals};
 use crate::leg::{JointKind, Leg, NUM_JOINTS, joint_index};
 use crate::spec::{Friction, RobotSpec, Shape};
+
+mod faithful;
+mod mechanism;
+
+pub use mechanism::{
+    FaithfulDynamics, Mechanism, PassiveJointModel, PassiveKind, SiteModel, ensure_rigid,
+};
 use nalgebra::{Matrix3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
 
 /// A collision/visual primitive in its body's frame.
@@ -39,6 +47,13 @@ pub enum GeomShape {
         /// Radius (m).
         radius: f64,
         /// Half-length of the cylindrical part (m).
+        half_length: f64,
+    },
+    /// Cylinder along local `z` (m); only in the faithful twin (its reels and tail servo).
+    Cylinder {
+        /// Radius (m).
+        radius: f64,
+        /// Half-height (m).
         half_length: f64,
     },
 }
@@ -84,8 +99,11 @@ pub struct BodyModel {
     pub name: String,
     /// Parent body, `None` for the free trunk.
     pub parent: Option<usize>,
-    /// The joint to the parent (crate-wide joint index).
+    /// The servo joint to the parent (crate-wide joint index).
     pub joint: Option<usize>,
+    /// The passive joint to the parent (index into [`RobotModel::passive_joints`]); bodies have
+    /// either a servo joint, a passive joint or neither (the trunk).
+    pub passive_joint: Option<usize>,
     /// Frame origin in the parent's frame at zero joint angles (m); orientation equals the parent's.
     pub position_in_parent: Vector3<f64>,
     /// Mass (kg).
@@ -120,8 +138,12 @@ pub struct JointModel {
     pub child: usize,
     /// Axis in the parent (and child) frame: `+y`.
     pub axis: Vector3<f64>,
-    /// Joint limits (rad): what the motors can reach through the transmission.
+    /// Joint limits (rad): what the motors can reach through the transmission (rigid twin), the
+    /// servo joint's limits (faithful twin).
     pub range_rad: (f64, f64),
+    /// The range servo targets are clamped to (rad): the joint range (rigid twin: targets are
+    /// joint angles) or the motor command range (faithful twin: targets are motor angles).
+    pub command_range_rad: (f64, f64),
     /// Servo position gain (N m/rad).
     pub kp: f64,
     /// Servo derivative gain (N m s/rad).
@@ -168,7 +190,21 @@ pub struct RobotModel {
     pub geometry: [LegGeometry; 4],
     /// Motor command range (rad).
     pub command_range_rad: (f64, f64),
+    /// What the eight servos drive.
+    pub mechanism: Mechanism,
+    /// Passive sprung joints (the faithful twin's knees and ankles, LF, RF, LH, RH, knee first);
+    /// empty for the rigid twin.
+    pub passive_joints: Vec<PassiveJointModel>,
+    /// Tendons (one per leg of the faithful twin, LF, RF, LH, RH); empty for the rigid twin.
+    pub tendons: Vec<TendonModel>,
+    /// Points fixed on bodies (the tendon routes' sites, the foot sites).
+    pub sites: Vec<SiteModel>,
+    /// Integrator and contact softness of the faithful twin; `None` for the rigid twin (whose
+    /// engines use their own settings).
+    pub dynamics: Option<FaithfulDynamics>,
 }
+
+pub use crate::tendon::TendonModel;
 
 /// Inertia of a solid shape of mass `m` about its centre, in its own axes.
 fn solid_inertia(shape: &GeomShape, m: f64) -> Matrix3<f64> {
@@ -198,6 +234,13 @@ fn solid_inertia(shape: &GeomShape, m: f64) -> Matrix3<f64> {
             let lateral = mc * (r * r / 4.0 + (2.0 * h).powi(2) / 12.0)
                 + ms * (0.4 * r * r + h * h + 0.75 * h * r);
             Matrix3::from_diagonal(&Vector3::new(lateral, lateral, axial))
+        }
+        GeomShape::Cylinder {
+            radius: r,
+            half_length: h,
+        } => {
+            let lateral = m * (3.0 * r * r + 4.0 * h * h) / 12.0;
+            Matrix3::from_diagonal(&Vector3::new(lateral, lateral, 0.5 * m * r * r))
         }
     }
 }
@@ -271,6 +314,9 @@ impl RobotModel {
     /// [`SpecError`] when the spec fails validation.
     pub fn compile(spec: &RobotSpec) -> Result<RobotModel, SpecError> {
         spec.validate()?;
+        if let Some(f) = &spec.faithful {
+            return faithful::compile(spec, f);
+        }
         let c = &spec.contact;
         let mut trunk_geoms: Vec<GeomModel> = spec
             .trunk
@@ -416,6 +462,7 @@ impl RobotModel {
             name: "trunk".into(),
             parent: None,
             joint: None,
+            passive_joint: None,
             position_in_parent: Vector3::zeros(),
             mass_kg: m,
             com,
@@ -432,6 +479,7 @@ impl RobotModel {
                 name: format!("{leg}_thigh"),
                 parent: Some(0),
                 joint: Some(joint_index(leg, JointKind::Hip)),
+                passive_joint: None,
                 position_in_parent: hip,
                 mass_kg: m,
                 com,
@@ -445,6 +493,7 @@ impl RobotModel {
                 name: format!("{leg}_shank"),
                 parent: Some(thigh),
                 joint: Some(joint_index(leg, JointKind::Knee)),
+                passive_joint: None,
                 position_in_parent: Vector3::new(0.0, 0.0, -l1),
                 mass_kg: m,
                 com,
@@ -476,6 +525,7 @@ impl RobotModel {
                     child,
                     axis: Vector3::y(),
                     range_rad: range,
+                    command_range_rad: range,
                     kp,
                     kd: s.kd_nms_per_rad,
                     torque_limit: s.torque_limit_nm,
@@ -495,6 +545,11 @@ impl RobotModel {
             feet: feet.try_into().expect("four feet"),
             geometry,
             command_range_rad: (lo, hi),
+            mechanism: Mechanism::Rigid,
+            passive_joints: vec![],
+            tendons: vec![],
+            sites: vec![],
+            dynamics: None,
         })
     }
 
@@ -513,16 +568,33 @@ impl RobotModel {
 
     /// Position of every body frame in the trunk frame for joint angles `q` (m), with each body's
     /// rotation relative to the trunk (about `+y`, rad).
+    /// Passive joints are at their start angles ([`PassiveJointModel::start_rad`]).
     pub fn body_frames(&self, q: &[f64; NUM_JOINTS]) -> Vec<(Vector3<f64>, f64)> {
+        let passive: Vec<f64> = self.passive_joints.iter().map(|p| p.start_rad).collect();
+        self.body_frames_with(q, &passive)
+    }
+
+    /// [`body_frames`](Self::body_frames) with the passive joints at `passive` (rad, one per
+    /// passive joint; missing entries count as 0).
+    pub fn body_frames_with(
+        &self,
+        q: &[f64; NUM_JOINTS],
+        passive: &[f64],
+    ) -> Vec<(Vector3<f64>, f64)> {
         let mut out: Vec<(Vector3<f64>, f64)> = Vec::with_capacity(self.bodies.len());
         for b in &self.bodies {
-            match (b.parent, b.joint) {
-                (Some(p), Some(j)) => {
+            let angle = match (b.joint, b.passive_joint) {
+                (Some(j), _) => q[j],
+                (None, Some(p)) => passive.get(p).copied().unwrap_or(0.0),
+                (None, None) => 0.0,
+            };
+            match b.parent {
+                Some(p) => {
                     let (pp, pa) = out[p];
                     let r = Rotation3::from_axis_angle(&Vector3::y_axis(), pa);
-                    out.push((pp + r * b.position_in_parent, pa + q[j]));
+                    out.push((pp + r * b.position_in_parent, pa + angle));
                 }
-                _ => out.push((Vector3::zeros(), 0.0)),
+                None => out.push((Vector3::zeros(), 0.0)),
             }
         }
         out

@@ -55,10 +55,21 @@ impl CompiledScene {
         scene.terrain.validate()?;
         let model = RobotModel::compile(&scene.robot)?;
         let mapper = ActionMapper::new(&scene.robot, &env)?;
-        let stand = mapper
+        let mut stand = mapper
             .stand()
             .map_err(|e| SpecError::invalid("env", "curves", "centre", e.to_string()))?
             .targets;
+        if let Some(f) = &scene.robot.faithful {
+            // The faithful twin stands on the authors' stand command (motor angles).
+            for leg in crate::leg::Leg::ALL {
+                let c = match leg.kind() {
+                    crate::leg::LegKind::Front => f.front.stand_command_rad,
+                    crate::leg::LegKind::Hind => f.hind.stand_command_rad,
+                };
+                stand[2 * leg.index()] = c[0];
+                stand[2 * leg.index() + 1] = c[1];
+            }
+        }
         Ok(CompiledScene {
             inner: Arc::new(Inner {
                 scene,
@@ -68,6 +79,21 @@ impl CompiledScene {
                 stand,
             }),
         })
+    }
+
+    /// The faithful twin (`models/robot/rat-faithful.toml`, `models/env-faithful.toml`) on the
+    /// named shipped terrain.
+    ///
+    /// # Errors
+    /// [`SpecError::UnknownTerrain`] for a terrain that is not shipped.
+    pub fn faithful(terrain: &str) -> Result<CompiledScene, SpecError> {
+        CompiledScene::new(
+            Scene {
+                robot: RobotSpec::faithful(),
+                terrain: TerrainSpec::named(terrain)?,
+            },
+            EnvSpec::faithful(),
+        )
     }
 
     /// The shipped robot and env on the named shipped terrain.
@@ -154,7 +180,8 @@ impl CompiledScene {
         self.inner.model.timestep_s
     }
 
-    /// Joint targets of the standing pose (every foot at its motion centre, rad).
+    /// Servo targets of the standing pose (rad): every foot at its motion centre (rigid twin), the
+    /// robot's `stand_command_rad` (faithful twin).
     pub fn stand(&self) -> [f64; NUM_JOINTS] {
         self.inner.stand
     }

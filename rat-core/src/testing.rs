@@ -25,7 +25,6 @@ use crate::engine::Engine;
 use crate::env::Env;
 use crate::error::BackendError;
 use crate::leg::{JointKind, Leg, joint_index};
-use crate::scene::CompiledScene;
 use nalgebra::Vector3;
 use std::fmt;
 use std::sync::Arc;
@@ -51,6 +50,11 @@ impl fmt::Display for ConformanceFailure {
 
 impl std::error::Error for ConformanceFailure {}
 
+mod robot;
+
+use robot::ROBOT;
+pub use robot::{Robot, with_robot};
+
 type Outcome = Result<(), ConformanceFailure>;
 
 fn fail(check: &'static str, detail: impl Into<String>) -> ConformanceFailure {
@@ -64,14 +68,18 @@ fn backend_err(check: &'static str) -> impl Fn(BackendError) -> ConformanceFailu
     move |e| fail(check, format!("backend error: {e}"))
 }
 
-/// A backend wrapped in an env over the shipped robot, so the kit can use the env's initial state
-/// and the trot mapping while driving the backend directly.
+/// A backend wrapped in an env over the kit's robot (the rigid twin unless run under
+/// [`with_robot`]), so the kit can use the env's initial state and the trot mapping while driving
+/// the backend directly.
 fn env_for<E: Engine>(
     check: &'static str,
     terrain: &str,
     engine: &E,
 ) -> Result<Env<E::Backend>, ConformanceFailure> {
-    let scene = CompiledScene::shipped(terrain).map_err(|e| fail(check, e.to_string()))?;
+    let robot = ROBOT.with(|r| r.get());
+    let scene = robot
+        .scene(terrain)
+        .map_err(|e| fail(check, e.to_string()))?;
     let model = Arc::new(engine.compile(&scene).map_err(backend_err(check))?);
     let backend = engine
         .instantiate(&scene, &model)
@@ -159,8 +167,7 @@ pub fn sensors_finite<E: Engine>(engine: &E) -> Outcome {
     Ok(())
 }
 
-/// The standing robot settles at the twin's standing height (IMU 0.064 m in the authors' model)
-/// within 6 mm, with every foot on the ground where contacts are reported, and stays still.
+/// The standing robot settles at the twin's standing height ([`Robot::standing_height_m`]), with every foot on the ground where contacts are reported, and stays still.
 ///
 /// # Errors
 /// [`ConformanceFailure`] with the measured height (m) and drift (m/s).
@@ -179,10 +186,11 @@ pub fn standing<E: Engine>(engine: &E) -> Outcome {
         heights.push(f.imu_position_world.z);
     }
     let h = f.imu_position_world.z;
-    if !(0.058..=0.070).contains(&h) {
+    let (expect, tol) = ROBOT.with(|r| r.get()).standing_height_m();
+    if (h - expect).abs() > tol {
         return Err(fail(
             C,
-            format!("IMU height after 2 s standing is {h:.4} m, expected 0.064 +- 0.006 m"),
+            format!("IMU height after 2 s standing is {h:.4} m, expected {expect} +- {tol} m"),
         ));
     }
     let drift = (heights[999] - heights[749]).abs() / 0.5;
@@ -306,8 +314,10 @@ pub fn free_fall<E: Engine>(engine: &E) -> Outcome {
     Ok(())
 }
 
-/// In free flight (no load), a 0.3 rad step of the LF knee and RH hip targets is reached within
-/// 0.15 s to 0.02 rad, and every other joint keeps its target within 0.02 rad.
+/// In free flight (no load), a 0.3 rad step of the LF knee (faithful twin: LF reel) and RH hip
+/// targets (downwards where upwards would leave the command range) is reached within
+/// [`Robot::servo_settle_s`] (0.15 s for the rigid twin) to 0.02 rad, and every other joint keeps
+/// its target within 0.02 rad.
 ///
 /// # Errors
 /// [`ConformanceFailure`] with the joint, its angle and target (rad).
@@ -318,11 +328,25 @@ pub fn servo_step<E: Engine>(engine: &E) -> Outcome {
     let mut targets = init.joint_targets;
     let lf_knee = joint_index(Leg::LF, JointKind::Knee);
     let rh_hip = joint_index(Leg::RH, JointKind::Hip);
-    targets[lf_knee] += 0.3;
-    targets[rh_hip] -= 0.3;
     let model = env.model().clone();
+    // The allowed targets: the joint's range and the servo's command range.
+    let allowed = |j: usize| {
+        let (a, b) = model.joints[j].range_rad;
+        let (c, d) = model.joints[j].command_range_rad;
+        (a.max(c), b.min(d))
+    };
+    // A 0.3 rad step, turned round where it would leave the allowed range.
+    for (j, step) in [(lf_knee, 0.3), (rh_hip, -0.3)] {
+        let (lo, hi) = allowed(j);
+        let t = targets[j] + step;
+        targets[j] = if t < lo || t > hi {
+            targets[j] - step
+        } else {
+            t
+        };
+    }
     for (j, t) in targets.iter().enumerate() {
-        let (lo, hi) = model.joints[j].range_rad;
+        let (lo, hi) = allowed(j);
         if *t < lo || *t > hi {
             return Err(fail(
                 C,
@@ -337,7 +361,8 @@ pub fn servo_step<E: Engine>(engine: &E) -> Outcome {
     let b = env.backend_mut();
     b.set_joint_targets(&targets);
     let mut f = b.sensors().map_err(backend_err(C))?;
-    for _ in 0..(0.15 / dt).round() as usize {
+    let settle = ROBOT.with(|r| r.get()).servo_settle_s();
+    for _ in 0..(settle / dt).round() as usize {
         b.step().map_err(backend_err(C))?;
         f = b.sensors().map_err(backend_err(C))?;
     }
@@ -347,7 +372,7 @@ pub fn servo_step<E: Engine>(engine: &E) -> Outcome {
             return Err(fail(
                 C,
                 format!(
-                    "{} at {:.4} rad after 0.15 s, target {target:.4} rad (error {err:.4} rad)",
+                    "{} at {:.4} rad after {settle} s, target {target:.4} rad (error {err:.4} rad)",
                     model.joints[j].name, f.joint_positions[j]
                 ),
             ));
@@ -550,9 +575,43 @@ macro_rules! canonical_tests {
 }
 
 /// Generates one `#[test]` per conformance check for the engine `$engine` (an expression of a type
-/// implementing [`Engine`]).
+/// implementing [`Engine`]) on the rigid twin; `conformance_tests!(engine, faithful)` generates
+/// them on the faithful twin (in a module `faithful`).
 #[macro_export]
 macro_rules! conformance_tests {
+    ($engine:expr, faithful) => {
+        /// The conformance kit on the faithful twin.
+        mod faithful {
+            use super::*;
+            fn on<T>(f: impl FnOnce() -> T) -> T {
+                $crate::testing::with_robot($crate::testing::Robot::Faithful, f)
+            }
+            #[test]
+            fn conformance_determinism() {
+                on(|| $crate::testing::determinism(&$engine)).unwrap();
+            }
+            #[test]
+            fn conformance_sensors_finite() {
+                on(|| $crate::testing::sensors_finite(&$engine)).unwrap();
+            }
+            #[test]
+            fn conformance_standing() {
+                on(|| $crate::testing::standing(&$engine)).unwrap();
+            }
+            #[test]
+            fn conformance_snapshot_round_trip() {
+                on(|| $crate::testing::snapshot_round_trip(&$engine)).unwrap();
+            }
+            #[test]
+            fn conformance_free_fall() {
+                on(|| $crate::testing::free_fall(&$engine)).unwrap();
+            }
+            #[test]
+            fn conformance_servo_step() {
+                on(|| $crate::testing::servo_step(&$engine)).unwrap();
+            }
+        }
+    };
     ($engine:expr) => {
         #[test]
         fn conformance_determinism() {

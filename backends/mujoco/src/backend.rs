@@ -337,6 +337,9 @@ impl PhysicsBackend for MujocoBackend {
         for j in 0..NUM_JOINTS {
             q[l.joint_qpos[j]] = initial.joint_angles[j];
         }
+        for &(a, start) in &l.passive[..l.n_passive] {
+            q[a] = start;
+        }
         self.data.qvel_mut().fill(0.0);
         let c = self.data.ctrl_mut();
         for j in 0..NUM_JOINTS {

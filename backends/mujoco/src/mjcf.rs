@@ -38,8 +38,11 @@ use rat_core::error::BackendError;
 use rat_core::model::{BodyModel, GeomModel, GeomShape, RobotModel};
 use rat_core::nalgebra::{UnitQuaternion, Vector3};
 use rat_core::scene::CompiledScene;
-use rat_core::spec::{Friction, TerrainShape, TerrainSpec};
+use rat_core::spec::{Friction, Integrator, TerrainShape, TerrainSpec};
 use std::fmt::Write;
+
+mod tendon;
+use tendon::{solimp, solref, write_tendons};
 
 /// Radius of a foot's touch-sensor site relative to the foot capsule's radius.
 pub const TOUCH_SITE_SCALE: f64 = 2.0;
@@ -124,6 +127,16 @@ fn shape_attrs(shape: &GeomShape) -> String {
                 num(half_length)
             )
         }
+        GeomShape::Cylinder {
+            radius,
+            half_length,
+        } => {
+            format!(
+                r#"type="cylinder" size="{} {}""#,
+                num(radius),
+                num(half_length)
+            )
+        }
     }
 }
 
@@ -201,7 +214,7 @@ fn write_body(
     let indent = "  ".repeat(depth);
     let inner = "  ".repeat(depth + 1);
     match b.joint {
-        None => {
+        None if b.passive_joint.is_none() => {
             // The free trunk, placed so that the straight legs (all joints at zero) stand 1 mm above
             // the ground: what MuJoCo's viewer shows. Backends set the state on reset.
             let feet = model.feet_in_trunk(&[0.0; rat_core::leg::NUM_JOINTS]);
@@ -221,6 +234,33 @@ fn write_body(
                 r#"{inner}<site name="{}" pos="{}" size="0.003" rgba="1 0.2 0.2 1"/>"#,
                 names::IMU,
                 vec3(&model.imu_position)
+            );
+        }
+        None => {
+            let pj = &model.passive_joints[b.passive_joint.unwrap_or_default()];
+            let (lo, hi) = pj.range_rad;
+            check_finite(
+                &format!("joint {} parameters", pj.name),
+                &[lo, hi, pj.stiffness, pj.rest_rad, pj.damping, pj.armature],
+            )?;
+            let _ = writeln!(
+                out,
+                r#"{indent}<body name="{}" pos="{}">"#,
+                esc(&b.name),
+                vec3(&b.position_in_parent)
+            );
+            write_inertial(out, &inner, b);
+            let _ = writeln!(
+                out,
+                r#"{inner}<joint name="{}" type="hinge" pos="0 0 0" axis="{}" limited="true" range="{} {}" stiffness="{}" springref="{}" damping="{}" armature="{}"/>"#,
+                esc(&pj.name),
+                vec3(&pj.axis),
+                num(lo),
+                num(hi),
+                num(pj.stiffness),
+                num(pj.rest_rad),
+                num(pj.damping),
+                num(pj.armature),
             );
         }
         Some(j) => {
@@ -276,6 +316,14 @@ fn write_body(
                 GeomShape::Sphere { radius } => {
                     format!(r#"type="sphere" size="{}""#, num(TOUCH_SITE_SCALE * radius))
                 }
+                GeomShape::Cylinder {
+                    radius,
+                    half_length,
+                } => format!(
+                    r#"type="cylinder" size="{} {}""#,
+                    num(TOUCH_SITE_SCALE * radius),
+                    num(half_length)
+                ),
                 GeomShape::Box { half_extents } => format!(
                     r#"type="box" size="{}""#,
                     vec3(&(half_extents * TOUCH_SITE_SCALE))
@@ -290,6 +338,15 @@ fn write_body(
             );
         }
     }
+    for site in model.sites.iter().filter(|s| s.body == index) {
+        check_finite(&format!("site {}", site.name), site.position.as_slice())?;
+        let _ = writeln!(
+            out,
+            r#"{inner}<site name="{}" pos="{}" size="0.001" rgba="0.9 0.9 0.2 1"/>"#,
+            esc(&site.name),
+            vec3(&site.position)
+        );
+    }
     for (child, c) in model.bodies.iter().enumerate() {
         if c.parent == Some(index) {
             write_body(out, model, child, depth + 1)?;
@@ -302,7 +359,9 @@ fn write_body(
 fn foot_radius(model: &RobotModel) -> f64 {
     let f = model.feet[0];
     match model.bodies[f.body].geoms[f.geom].shape {
-        GeomShape::Capsule { radius, .. } | GeomShape::Sphere { radius } => radius,
+        GeomShape::Capsule { radius, .. }
+        | GeomShape::Sphere { radius }
+        | GeomShape::Cylinder { radius, .. } => radius,
         GeomShape::Box { half_extents } => half_extents.min(),
     }
 }
@@ -392,12 +451,37 @@ pub fn mjcf(scene: &CompiledScene) -> Result<String, BackendError> {
         out,
         r#"  <compiler angle="radian" eulerseq="XYZ" inertiafromgeom="false" autolimits="false"/>"#
     );
-    let _ = writeln!(
-        out,
-        r#"  <option timestep="{}" gravity="0 0 {}" integrator="implicitfast" cone="elliptic" noslip_iterations="5"/>"#,
-        num(model.timestep_s),
-        num(-model.gravity_mps2)
-    );
+    match &model.dynamics {
+        None => {
+            let _ = writeln!(
+                out,
+                r#"  <option timestep="{}" gravity="0 0 {}" integrator="implicitfast" cone="elliptic" noslip_iterations="5"/>"#,
+                num(model.timestep_s),
+                num(-model.gravity_mps2)
+            );
+        }
+        Some(d) => {
+            let integrator = match d.integrator {
+                Integrator::Euler => "Euler",
+                Integrator::ImplicitFast => "implicitfast",
+            };
+            check_finite("impratio", &[d.impratio])?;
+            let _ = writeln!(
+                out,
+                r#"  <option timestep="{}" gravity="0 0 {}" integrator="{integrator}" cone="elliptic" impratio="{}" noslip_iterations="5"/>"#,
+                num(model.timestep_s),
+                num(-model.gravity_mps2),
+                num(d.impratio),
+            );
+            // Every contact of the scene gets the robot's softness (the authors' override).
+            let _ = writeln!(
+                out,
+                r#"  <default><geom solref="{}" solimp="{}"/></default>"#,
+                solref(&d.contact_softness),
+                solimp(&d.contact_softness)
+            );
+        }
+    }
     let _ = writeln!(
         out,
         r#"  <visual><global offwidth="1280" offheight="720"/></visual>"#
@@ -410,9 +494,10 @@ pub fn mjcf(scene: &CompiledScene) -> Result<String, BackendError> {
     write_terrain(&mut out, scene.terrain())?;
     write_body(&mut out, model, 0, 2)?;
     let _ = writeln!(out, "  </worldbody>");
+    write_tendons(&mut out, model)?;
     let _ = writeln!(out, "  <actuator>");
     for j in &model.joints {
-        let (lo, hi) = j.range_rad;
+        let (lo, hi) = j.command_range_rad;
         let _ = writeln!(
             out,
             r#"    <position name="{}" joint="{}" kp="{}" kv="{}" forcelimited="true" forcerange="{} {}" ctrllimited="true" ctrlrange="{} {}"/>"#,

@@ -39,7 +39,15 @@ pub(crate) struct Layout {
     pub sensor_gyro: usize,
     /// `sensordata` address of each foot's touch sensor.
     pub sensor_touch: [usize; 4],
+    /// `qpos` address and start angle (rad) of each passive joint (the faithful twin's knees and
+    /// ankles); the first `n_passive` entries are used.
+    pub passive: [(usize, f64); MAX_PASSIVE],
+    /// How many passive joints the robot has.
+    pub n_passive: usize,
 }
+
+/// Upper bound on a robot's passive joints (the faithful twin has 8).
+pub(crate) const MAX_PASSIVE: usize = 8;
 
 /// A compiled, read-only MuJoCo model of one scene.
 ///
@@ -142,6 +150,17 @@ impl MujocoModel {
             let name = &robot.bodies[f.body].geoms[f.geom].name;
             foot_geom[f.leg.index()] = id(mj, MjtObjBase::mjOBJ_GEOM, name)? as i32;
         }
+        if robot.passive_joints.len() > MAX_PASSIVE {
+            return Err(build_err(format!(
+                "the robot has {} passive joints; this backend supports at most {MAX_PASSIVE}",
+                robot.passive_joints.len()
+            )));
+        }
+        let mut passive = [(0, 0.0); MAX_PASSIVE];
+        for (k, p) in robot.passive_joints.iter().enumerate() {
+            let jid = id(mj, MjtObjBase::mjOBJ_JOINT, &p.name)?;
+            passive[k] = (addr(mj.jnt_qposadr()[jid], &p.name)?, p.start_rad);
+        }
         let terrain_geoms = mj.geom_bodyid().iter().take_while(|b| **b == 0).count() as i32;
         let sensor = |name: &str| -> Result<usize, BackendError> {
             let s = id(mj, MjtObjBase::mjOBJ_SENSOR, name)?;
@@ -165,6 +184,8 @@ impl MujocoModel {
             sensor_vel: sensor(names::SENSOR_VEL)?,
             sensor_gyro: sensor(names::SENSOR_GYRO)?,
             sensor_touch,
+            passive,
+            n_passive: robot.passive_joints.len(),
         })
     }
 

@@ -97,7 +97,8 @@ impl PyBulletModel {
     /// Compiles `scene` for Bullet with `options` (no pybullet call).
     ///
     /// # Errors
-    /// [`BackendError::Invalid`] for an option out of its range; [`BackendError::Build`] when the
+    /// [`BackendError::Invalid`] for an option out of its range; [`BackendError::Unsupported`] for
+    /// the faithful twin (not ported to PyBullet yet); [`BackendError::Build`] when the
     /// terrain's frictions cannot be combined by Bullet as the spec's rule says, or the robot is
     /// not a tree the URDF can express.
     pub fn compile(
@@ -106,6 +107,7 @@ impl PyBulletModel {
     ) -> Result<PyBulletModel, BackendError> {
         options.validate()?;
         let model = scene.model();
+        rat_core::model::ensure_rigid(model, crate::python::BACKEND)?;
         // Friction classes: robot links (body, foot), terrain bodies (ground, obstacles).
         let mut robot_classes: Vec<Friction> = vec![];
         let class_of = |f: Friction, v: &mut Vec<Friction>| -> usize {

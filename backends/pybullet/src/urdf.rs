@@ -134,6 +134,16 @@ fn geometry(shape: &GeomShape) -> String {
                 num(2.0 * half_length)
             )
         }
+        GeomShape::Cylinder {
+            radius,
+            half_length,
+        } => {
+            format!(
+                "<cylinder radius=\"{}\" length=\"{}\"/>",
+                num(radius),
+                num(2.0 * half_length)
+            )
+        }
     }
 }
 

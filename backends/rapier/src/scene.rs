@@ -163,6 +163,16 @@ pub(crate) fn collider_of(g: &GeomModel, offset: &Vector3<f64>) -> ColliderBuild
         GeomShape::Sphere { radius } => {
             ColliderBuilder::ball(real(radius)).position(pose(&(g.position - offset), &g.rotation))
         }
+        GeomShape::Cylinder {
+            radius,
+            half_length,
+        } => {
+            // Rapier's cylinder lies along its local y; the model's along local z.
+            let y_to_z =
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+            ColliderBuilder::cylinder(real(half_length), real(radius))
+                .position(pose(&(g.position - offset), &(g.rotation * y_to_z)))
+        }
     };
     b.mass_properties(MassProperties::default())
 }

@@ -104,17 +104,65 @@ pub struct CurvesSpec {
     pub front: CurveSpec,
     /// Hind legs.
     pub hind: CurveSpec,
-    /// Multiplier on the polar radius, `rho = radius_scale * a_t * B(theta)`; 1 reproduces the
-    /// curve at `a_t = 1` as the paper says (the authors' training code uses 0.98).
+    /// Multiplier on the action's scaling of the curve (`rho = radius_scale * a_t * B(theta)` in
+    /// the polar timing); 1 reproduces the curve at `a_t = 1`. The authors' code uses 1: its
+    /// `0.98 a B(theta)` sits in the polar form `getinirho`, which no version of their controller
+    /// calls (`docs/authors-model.md`, sections 11 and 13).
     pub radius_scale: f64,
+    /// How the gait phase moves the foot along the curve (default: eq. 7's polar timing).
+    #[serde(default, skip_serializing_if = "CurveTiming::is_polar")]
+    pub timing: CurveTiming,
+    /// The point the curve's tilt turns about (default: the centre).
+    #[serde(default, skip_serializing_if = "TiltPivot::is_centre")]
+    pub tilt_about: TiltPivot,
+}
+
+/// How the gait phase `theta` places the foot on the curve (the paper and the authors' code
+/// differ, `docs/authors-model.md` section 12).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CurveTiming {
+    /// Eq. 4 and 7 of the paper: `theta` is the polar angle about the centre, the target is
+    /// `C + a B(theta) (-cos theta, sin theta)`: the stance foot moves at 0.04 m/s mid-stance and
+    /// up to 0.59 m/s near the ends. The rigid twin's setting (its figures depend on it).
+    #[default]
+    Polar,
+    /// The authors' code (`RL_forPath.py`): `theta` is the parametric angle of the two
+    /// half-ellipses, the target is `C + a (-Rx cos theta, R sin theta)` with `R` the swing height
+    /// for `theta in [0, pi)` and the stance depth otherwise: a sinusoidal stance at most 0.25 m/s.
+    Parametric,
+}
+
+impl CurveTiming {
+    fn is_polar(&self) -> bool {
+        *self == CurveTiming::Polar
+    }
+}
+
+impl TiltPivot {
+    fn is_centre(&self) -> bool {
+        *self == TiltPivot::Centre
+    }
+}
+
+/// The point a foot curve's tilt turns about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TiltPivot {
+    /// The curve's centre (the rigid twin's setting).
+    #[default]
+    Centre,
+    /// The hip (the leg frame's origin), as the authors' code turns the target: the centre moves
+    /// too (front (+1.6, -45.0) mm, hind (-4.4, -49.8) mm).
+    Hip,
 }
 
 /// One predefined closed foot curve around a motion centre, in the leg plane (m, degrees).
 ///
 /// Two half-ellipses about the centre: semi-axis `half_length_m` along the walking direction,
 /// `swing_height_m` up (swing, phase `[0, pi)`) and `stance_depth_m` down (stance, `[pi, 2 pi)`).
-/// The curve is then tilted by `tilt_deg` about the centre (positive rotates about the body's `+y`,
-/// lowering the front end).
+/// The curve is then tilted by `tilt_deg` about the centre or the hip ([`CurvesSpec::tilt_about`];
+/// positive rotates about the body's `+y`, lowering the front end).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CurveSpec {
@@ -126,7 +174,7 @@ pub struct CurveSpec {
     pub swing_height_m: f64,
     /// Lower semi-axis (m): how far stance pushes below the centre.
     pub stance_depth_m: f64,
-    /// Tilt about the centre (degrees, about `+y`).
+    /// Tilt (degrees, about `+y`).
     pub tilt_deg: f64,
 }
 
@@ -150,6 +198,8 @@ impl CurvesSpec {
                 tilt_deg: 5.0,
             },
             radius_scale: 1.0,
+            timing: CurveTiming::Polar,
+            tilt_about: TiltPivot::Centre,
         }
     }
 
@@ -285,7 +335,24 @@ impl InitNoiseSpec {
 /// The shipped env spec, `models/env.toml`.
 const SHIPPED_ENV: &str = include_str!("../../../models/env.toml");
 
+/// The faithful twin's env spec, `models/env-faithful.toml`.
+const SHIPPED_ENV_FAITHFUL: &str = include_str!("../../../models/env-faithful.toml");
+
 impl EnvSpec {
+    /// The faithful twin's spec (`models/env-faithful.toml`): [`shipped`](Self::shipped) with the
+    /// authors' parametric curve timing and the tilt about the hip.
+    ///
+    /// ```
+    /// use rat_core::spec::{CurveTiming, EnvSpec, TiltPivot};
+    /// let env = EnvSpec::faithful();
+    /// assert_eq!(env.curves.timing, CurveTiming::Parametric);
+    /// assert_eq!(env.curves.tilt_about, TiltPivot::Hip);
+    /// ```
+    pub fn faithful() -> EnvSpec {
+        EnvSpec::from_toml_str(SHIPPED_ENV_FAITHFUL, "models/env-faithful.toml")
+            .expect("the embedded faithful env spec is validated by the crate's tests")
+    }
+
     /// The shipped spec (`models/env.toml`): the authors' setup.
     pub fn shipped() -> EnvSpec {
         EnvSpec::from_toml_str(SHIPPED_ENV, "models/env.toml")

@@ -10,15 +10,22 @@
 //! `_deg` are degrees, converted when compiled).
 
 mod env;
+mod faithful;
 mod gait;
 mod robot;
 mod terrain;
 
 pub use env::{
-    ActionSpace, CurveSpec, CurvesSpec, EnvSpec, EpisodeSpec, ImuNoiseSpec, InitNoiseSpec,
-    MAX_IMU_LATENCY_STEPS, RewardSpec, VelocityFrame,
+    ActionSpace, CurveSpec, CurveTiming, CurvesSpec, EnvSpec, EpisodeSpec, ImuNoiseSpec,
+    InitNoiseSpec, MAX_IMU_LATENCY_STEPS, RewardSpec, TiltPivot, VelocityFrame,
+};
+pub use faithful::{
+    ColliderShape, ColliderSpec, FaithfulSpec, Integrator, LinkSpec, MAX_COLLIDERS,
+    PassiveJointSpec, ReelSpec, Softness, TendonLegSpec, TendonSpec,
 };
 pub use gait::{CycleTiming, GaitSpec};
+#[cfg(test)]
+pub(crate) use robot::robot_text_faithful;
 pub use robot::{
     ContactSpec, Friction, FrictionCombine, LegDesign, LegsSpec, PartSpec, RobotSpec, ServoSpec,
     Shape, SimulationSpec, TrunkSpec,

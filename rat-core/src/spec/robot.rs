@@ -1,3 +1,4 @@
+use super::faithful::FaithfulSpec;
 use super::{check_finite3, check_non_negative, check_positive, parse_toml, read_file};
 use crate::error::SpecError;
 use crate::kinematics::{LegGeometry, LinkLengths};
@@ -31,6 +32,12 @@ pub struct RobotSpec {
     pub servo: ServoSpec,
     /// Contact parameters.
     pub contact: ContactSpec,
+    /// The faithful twin's trunk and tendon legs (`models/robot/rat-faithful.toml`); absent for the
+    /// rigid twin. When present, `trunk.parts` is empty, the leg designs' masses and link radius
+    /// are absent (0) and `legs` holds the hip positions, the controller's leg model (their IK)
+    /// and the servo gains.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub faithful: Option<FaithfulSpec>,
 }
 
 /// Physics step and gravity.
@@ -47,7 +54,9 @@ pub struct SimulationSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrunkSpec {
-    /// Parts with their own mass and shape (uniform density within a part).
+    /// Parts with their own mass and shape (uniform density within a part); empty for the
+    /// faithful twin, whose trunk is `faithful.trunk`.
+    #[serde(default)]
     pub parts: Vec<PartSpec>,
     /// Position of the IMU site in the trunk frame (m). The trunk frame's origin is the IMU.
     pub imu_position_m: [f64; 3],
@@ -113,14 +122,19 @@ pub struct LegDesign {
     /// Link lengths of eq. 8.
     pub links: LinkLengths,
     /// Thigh link mass (kg).
+    #[serde(default)]
     pub thigh_mass_kg: f64,
     /// Upper shank (`l3`) mass (kg).
+    #[serde(default)]
     pub shank_mass_kg: f64,
     /// Foot segment (`l4`) mass (kg), rigidly part of the shank in the twin.
+    #[serde(default)]
     pub foot_mass_kg: f64,
     /// Mass of each of the leg's two servos (kg), mounted on the trunk at the hip.
+    #[serde(default)]
     pub servo_mass_kg: f64,
     /// Radius of the thigh and upper-shank capsules (m).
+    #[serde(default)]
     pub link_radius_m: f64,
     /// Position gain of this design's servos (N m/rad).
     pub kp_nm_per_rad: f64,
@@ -221,11 +235,32 @@ impl Friction {
 /// The shipped robot file, `models/robot/rat.toml`.
 pub(crate) const SHIPPED_ROBOT: &str = include_str!("../../../models/robot/rat.toml");
 
+/// The shipped faithful twin's text (for tests that edit it).
+#[cfg(test)]
+pub(crate) fn robot_text_faithful() -> &'static str {
+    SHIPPED_FAITHFUL
+}
+
+/// The shipped faithful twin, `models/robot/rat-faithful.toml`.
+pub(crate) const SHIPPED_FAITHFUL: &str = include_str!("../../../models/robot/rat-faithful.toml");
+
 impl RobotSpec {
     /// The shipped twin (`models/robot/rat.toml`, embedded at compile time; validated by tests).
     pub fn shipped() -> RobotSpec {
         RobotSpec::from_toml_str(SHIPPED_ROBOT, "models/robot/rat.toml")
             .expect("the embedded robot spec is validated by the crate's tests")
+    }
+
+    /// The faithful twin (`models/robot/rat-faithful.toml`, embedded; validated by tests): the
+    /// authors' leg mechanism with tendons and springs on a rigid trunk.
+    ///
+    /// ```
+    /// let robot = rat_core::spec::RobotSpec::faithful();
+    /// assert!((robot.total_mass_kg() - 0.338).abs() < 1e-4);
+    /// ```
+    pub fn faithful() -> RobotSpec {
+        RobotSpec::from_toml_str(SHIPPED_FAITHFUL, "models/robot/rat-faithful.toml")
+            .expect("the embedded faithful robot spec is validated by the crate's tests")
     }
 
     /// Parses and validates a robot spec from TOML text; `origin` names the source in errors.
@@ -277,6 +312,12 @@ impl RobotSpec {
 
     /// Total mass: trunk parts, leg links and servos (kg).
     pub fn total_mass_kg(&self) -> f64 {
+        if let Some(f) = &self.faithful {
+            let leg = |l: &super::faithful::TendonLegSpec| {
+                2.0 * (l.thigh.mass_kg + l.shank.mass_kg + l.foot.mass_kg + l.reel.link.mass_kg)
+            };
+            return f.trunk.mass_kg + leg(&f.front) + leg(&f.hind);
+        }
         let trunk: f64 = self.trunk.parts.iter().map(|p| p.mass_kg).sum();
         let leg = |d: &LegDesign| {
             2.0 * (d.thigh_mass_kg + d.shank_mass_kg + d.foot_mass_kg + 2.0 * d.servo_mass_kg)
@@ -295,7 +336,17 @@ impl RobotSpec {
             "simulation.gravity_mps2",
             self.simulation.gravity_mps2,
         )?;
-        if self.trunk.parts.is_empty() {
+        if let Some(f) = &self.faithful {
+            f.validate()?;
+            if !self.trunk.parts.is_empty() {
+                return Err(SpecError::invalid(
+                    WHAT,
+                    "trunk.parts",
+                    self.trunk.parts.len(),
+                    "must be empty for the faithful twin (its trunk is faithful.trunk)",
+                ));
+            }
+        } else if self.trunk.parts.is_empty() {
             return Err(SpecError::invalid(
                 WHAT,
                 "trunk.parts",
@@ -346,7 +397,16 @@ impl RobotSpec {
                 ("link_radius_m", d.link_radius_m),
                 ("kp_nm_per_rad", d.kp_nm_per_rad),
             ] {
-                check_positive(WHAT, &format!("{f}.{field}"), v)?;
+                if self.faithful.is_none() || field == "kp_nm_per_rad" {
+                    check_positive(WHAT, &format!("{f}.{field}"), v)?;
+                } else if v != 0.0 {
+                    return Err(SpecError::invalid(
+                        WHAT,
+                        format!("{f}.{field}"),
+                        v,
+                        "must be absent (0) for the faithful twin: its links are faithful.front and faithful.hind",
+                    ));
+                }
             }
         }
         for leg in [Leg::LF, Leg::LH] {

@@ -138,6 +138,11 @@ impl Out {
                 self.str(value);
                 self.str(reason);
             }
+            BackendError::Unsupported { backend, part } => {
+                self.u8(7);
+                self.str(backend);
+                self.str(part);
+            }
         }
     }
 
@@ -323,6 +328,10 @@ impl In<'_> {
                 field: self.str()?,
                 value: self.str()?,
                 reason: self.str()?,
+            },
+            7 => BackendError::Unsupported {
+                backend: self.str()?,
+                part: self.str()?,
             },
             c => return Err(format!("unknown error code {c}")),
         })
