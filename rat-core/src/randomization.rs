@@ -169,6 +169,22 @@ impl DomainRandomization {
             d.servo_mass_kg *= mass;
             d.kp_nm_per_rad *= kp;
         }
+        if let Some(f) = r.faithful.as_mut() {
+            // The faithful twin's links carry their mass and inertia explicitly: both scale.
+            let scale = |l: &mut crate::spec::LinkSpec| {
+                l.mass_kg *= mass;
+                for v in l.inertia_kgm2.iter_mut().flatten() {
+                    *v *= mass;
+                }
+            };
+            scale(&mut f.trunk);
+            for leg in [&mut f.front, &mut f.hind] {
+                scale(&mut leg.thigh);
+                scale(&mut leg.shank);
+                scale(&mut leg.foot);
+                scale(&mut leg.reel.link);
+            }
+        }
         r.servo.torque_limit_nm *= torque;
         r.contact.foot_friction.sliding *= friction;
         r.contact.body_friction.sliding *= friction;
@@ -238,5 +254,26 @@ mod tests {
             ..DomainRandomization::default()
         };
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn the_faithful_twin_scales_its_link_masses_and_inertias() {
+        let base = Scene {
+            robot: crate::spec::RobotSpec::faithful(),
+            terrain: crate::spec::TerrainSpec::named("flat").unwrap(),
+        };
+        let dr = DomainRandomization {
+            mass_scale: Range::fixed(1.1),
+            ..DomainRandomization::default()
+        };
+        let (s, _) = dr.sample(&base, ImuNoiseSpec::default(), 3).unwrap();
+        let ratio = s.robot.total_mass_kg() / base.robot.total_mass_kg();
+        assert!((ratio - 1.1).abs() < 1e-12, "{ratio}");
+        let (a, b) = (base.robot.faithful.unwrap(), s.robot.faithful.unwrap());
+        assert!(
+            (b.front.shank.inertia_kgm2[1][1] / a.front.shank.inertia_kgm2[1][1] - 1.1).abs()
+                < 1e-12
+        );
+        assert_eq!(a.front.shank.com_m, b.front.shank.com_m);
     }
 }

@@ -91,6 +91,8 @@ struct Episode {
     passed: bool,
     done: bool,
     last_frame: SensorFrame,
+    /// The last applied action (for [`ObservedAction::Previous`](crate::spec::ObservedAction)).
+    prev_action: [f64; 8],
 }
 
 /// The environment over a backend `B`, with filter `F` for the timing pool.
@@ -334,6 +336,7 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
             passed: false,
             done: false,
             last_frame: frame,
+            prev_action: [space.action_bounds().1; 8],
         });
         Ok((
             obs,
@@ -413,8 +416,17 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
         ep.last_frame = frame;
         let space = self.actions.space();
         let mut obs = Observation::new(space.observation_dim());
-        self.actions
-            .observe(action, obs.action_part_mut(space.action_dim()));
+        let n = space.action_dim();
+        match self.scene.env().observed_action {
+            crate::spec::ObservedAction::Current => {
+                self.actions.observe(action, obs.action_part_mut(n))
+            }
+            crate::spec::ObservedAction::Previous => {
+                self.actions
+                    .observe(&ep.prev_action[..n], obs.action_part_mut(n));
+            }
+        }
+        ep.prev_action[..n].copy_from_slice(action);
         obs.fill_tail(space.action_dim(), phase, reward, imu);
         let pos = frame.imu_position_world;
         let forward = self.task.forward_distance(pos, ep.start);
@@ -503,6 +515,24 @@ mod tests {
         assert_eq!(out.info.reward_terms.total(), out.reward);
         let out = env.step(&[1.0; 4]).unwrap();
         assert_eq!(out.observation[4], 1.0);
+    }
+
+    #[test]
+    fn the_previous_action_option_observes_a_t_minus_1() {
+        let mut spec = EnvSpec::shipped();
+        spec.observed_action = crate::spec::ObservedAction::Previous;
+        let mut env = env_with(mock(Arc::default(), Arc::default()), &spec);
+        env.reset(0).unwrap();
+        let first = env.step(&[0.2, 0.4, 0.6, 0.8]).unwrap();
+        // Before the first step: a = 1 (the authors' reset cluster).
+        assert_eq!(&first.observation.as_slice()[..4], &[1.0; 4]);
+        let second = env.step(&[0.5; 4]).unwrap();
+        assert_eq!(&second.observation.as_slice()[..4], &[0.2, 0.4, 0.6, 0.8]);
+        // The paper's default observes the action just applied.
+        let mut env = env_with(mock(Arc::default(), Arc::default()), &EnvSpec::shipped());
+        env.reset(0).unwrap();
+        let out = env.step(&[0.2, 0.4, 0.6, 0.8]).unwrap();
+        assert_eq!(&out.observation.as_slice()[..4], &[0.2, 0.4, 0.6, 0.8]);
     }
 
     #[test]

@@ -27,6 +27,28 @@ pub struct EnvSpec {
     pub reward: RewardSpec,
     /// Episode length, settling, termination.
     pub episode: EpisodeSpec,
+    /// Which action the observation carries (default: the paper's).
+    #[serde(default, skip_serializing_if = "ObservedAction::is_current")]
+    pub observed_action: ObservedAction,
+}
+
+/// The action part of the observation: the paper and the authors' code differ
+/// (`docs/authors-model.md`, section 12).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObservedAction {
+    /// Eq. 12: the action `a_t` just applied.
+    #[default]
+    Current,
+    /// The authors' code: the action before it, `a_{t-1}`; before the first step the upper bound
+    /// of the action space (`a = 1`, the cluster the authors' reset runs).
+    Previous,
+}
+
+impl ObservedAction {
+    fn is_current(&self) -> bool {
+        *self == ObservedAction::Current
+    }
 }
 
 /// The action space of the env.

@@ -17,7 +17,7 @@ mod terrain;
 
 pub use env::{
     ActionSpace, CurveSpec, CurveTiming, CurvesSpec, EnvSpec, EpisodeSpec, ImuNoiseSpec,
-    InitNoiseSpec, MAX_IMU_LATENCY_STEPS, RewardSpec, TiltPivot, VelocityFrame,
+    InitNoiseSpec, MAX_IMU_LATENCY_STEPS, ObservedAction, RewardSpec, TiltPivot, VelocityFrame,
 };
 pub use faithful::{
     ColliderShape, ColliderSpec, FaithfulSpec, Integrator, LinkSpec, MAX_COLLIDERS,
