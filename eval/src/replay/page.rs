@@ -124,6 +124,14 @@ pub fn model_json(model: &RobotModel, action: ActionSpace) -> Value {
                             "radius": radius,
                             "half_length": half_length,
                         }),
+                        GeomShape::Cylinder {
+                            radius,
+                            half_length,
+                        } => json!({
+                            "type": "cylinder",
+                            "radius": radius,
+                            "half_length": half_length,
+                        }),
                     };
                     v["name"] = json!(g.name);
                     v["pos"] = json!([g.position.x, g.position.y, g.position.z]);
