@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerates the figures and tables of reports/paper/ from the training runs in RUNS (default
-# /work/runs/paper, the layout of reports/paper/README.md: hier/<terrain>_s<seed>/ and
+# runs/paper under the workspace, the layout of reports/paper/README.md: hier/<terrain>_s<seed>/ and
 # joint/<terrain>_s0/, _s1/ and _s2/) and the shipped policies in models/policies/.
 #
 #   scripts/paper_figures.sh [RUNS]
@@ -8,7 +8,7 @@
 # Needs rat-bench built with MuJoCo: cargo build --release -p rat-bench --features mujoco
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-runs="${1:-/work/runs/paper}"
+runs="${1:-runs/paper}"
 bench="${RAT_BENCH:-$root/target/release/rat-bench}"
 out="$root/reports/paper"
 mkdir -p "$out"
