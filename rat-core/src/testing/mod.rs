@@ -378,7 +378,9 @@ pub fn servo_step<E: Engine>(engine: &E) -> Outcome {
     Ok(())
 }
 
+mod body_poses;
 mod canonical_checks;
+pub use body_poses::body_poses;
 pub use canonical_checks::{
     CanonicalTolerances, canonical_bad_arguments, canonical_free_fall, canonical_pendulum,
     canonical_sliding_box,
