@@ -4,7 +4,8 @@
 use clap::{Parser, Subcommand};
 use rat_bench::BenchError;
 use rat_bench::cli::{
-    bench_step, conformance, curves, evaluate, gait, replay, report, rollout, train, transfer,
+    bench_step, conformance, curves, evaluate, gait, open_loop, replay, report, rollout, train,
+    transfer,
 };
 use rat_bench::error::ExitStatus;
 use std::io::Write;
@@ -40,6 +41,7 @@ enum Command {
     Train(train::TrainArgs),
     Evaluate(evaluate::EvaluateArgs),
     Gait(gait::GaitArgs),
+    OpenLoop(open_loop::OpenLoopArgs),
     Replay(replay::ReplayArgs),
     Curves(curves::CurvesArgs),
     Transfer(transfer::TransferArgs),
@@ -62,6 +64,7 @@ fn run(command: Command) -> Result<(), BenchError> {
         Command::Train(a) => train::run(a),
         Command::Evaluate(a) => evaluate::run(a),
         Command::Gait(a) => gait::run(a),
+        Command::OpenLoop(a) => open_loop::run(a),
         Command::Replay(a) => replay::run(a),
         Command::Curves(a) => curves::run(a),
         Command::Transfer(a) => transfer::run(a),

@@ -44,6 +44,15 @@ pub enum EvalError {
         #[source]
         source: std::io::Error,
     },
+    /// The authors' reference data file (`models/reference/authors-open-loop.json`) is malformed or
+    /// lacks the published model's run.
+    #[error("{path}: {message}", path = path.display())]
+    Reference {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// A policy argument that is neither `trot` nor an existing policy file or training directory.
     #[error(
         "policy `{name}` not found: no file or directory of that name (use `trot`, the path of a policy file, or a training directory)"

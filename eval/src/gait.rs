@@ -23,6 +23,7 @@ use crate::crossing::{feet_in_world, gait_start_s};
 use crate::error::EvalError;
 use crate::evaluate::{EvalEpisode, episode_scene, run_episode};
 use crate::policy::PolicySource;
+use crate::posture::{PostureFigures, PostureRecorder};
 use rat_core::engine::{EngineId, Registry};
 use rat_core::env::foot_in_hip_plane;
 use rat_core::leg::Leg;
@@ -64,6 +65,9 @@ pub struct GaitTrace {
     pub reference_hip_m: [Vec<(f64, f64)>; 2],
     /// Terrain profile over the window's `x` range (m).
     pub profile_m: Vec<(f64, f64)>,
+    /// Clearance and posture over the whole episode from the second gait cycle on (not only the
+    /// window); `None` for an episode shorter than that.
+    pub posture: Option<PostureFigures>,
 }
 
 /// Runs and traces one episode of `policy` (in its env spec; the trot in `trot_env`) on `scene`
@@ -82,7 +86,13 @@ pub fn trace_policy(
 ) -> Result<GaitTrace, EvalError> {
     let scene = episode_scene(scene, policy.env_spec(trot_env), None)?;
     let mut env = registry.compile(engine, &scene)?.env()?;
+    env.add_observer(PostureRecorder::new(&scene));
     let episode = run_episode(&mut env, policy, seed)?;
+    let posture = env
+        .remove_observer::<PostureRecorder>()
+        .map(|r| r.figures())
+        .transpose()?
+        .flatten();
     let trace = env.trace().unwrap_or(&[]);
     let gait_start = gait_start_s(trace);
     let (t0, t1) = match episode.crossing {
@@ -144,5 +154,6 @@ pub fn trace_policy(
         samples,
         reference_hip_m: reference,
         profile_m,
+        posture,
     })
 }

@@ -45,7 +45,8 @@
 //! ```
 //!
 //! Modules: [`policy`] (what is evaluated), [`evaluate`], [`stats`], [`crossing`], [`gait`],
-//! [`rollout`] (one timed episode, the step benchmark), [`jobs`] (the parallel runner),
+//! [`rollout`] (one timed episode, the step benchmark), [`posture`] (clearance and posture
+//! figures), [`open_loop`] (the open-loop trot with the authors' reference harness's definitions), [`jobs`] (the parallel runner),
 //! [`transfer`], [`conformance`], [`report`] (the main job), [`curves`] (training curves),
 //! [`replay`] (recorded rollouts on several engines as a self-contained 3D page),
 //! [`render`] (Markdown and SVG), [`registry`], [`error`].
@@ -58,7 +59,9 @@ pub mod error;
 pub mod evaluate;
 pub mod gait;
 pub mod jobs;
+pub mod open_loop;
 pub mod policy;
+pub mod posture;
 pub mod registry;
 pub mod render;
 pub mod replay;

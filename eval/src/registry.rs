@@ -41,7 +41,7 @@ pub fn builtin_for_threads(threads: usize) -> Registry {
 fn register_builtin(r: &mut Registry, id: EngineId, threads: usize) {
     let _ = threads;
     // Registering into a registry that cannot hold the id twice: the ids are distinct.
-    let registered = match id {
+    let registered: Result<(), rat_core::error::RegistryError> = match id {
         #[cfg(feature = "mujoco")]
         EngineId::Mujoco => r.register(std::sync::Arc::new(rat_mujoco::MujocoEngine)),
         #[cfg(feature = "rapier")]

@@ -2,6 +2,7 @@
 //! ([`bench_step`]), on any compiled engine.
 
 use crate::error::EvalError;
+use crate::posture::{PostureFigures, PostureRecorder};
 use rat_core::backend::PhysicsBackend;
 use rat_core::engine::{DynCompiled, EngineId};
 use rat_core::policy::Policy;
@@ -26,10 +27,15 @@ pub struct RolloutReport {
     /// The episode's figures.
     #[serde(flatten)]
     pub summary: RolloutSummary,
+    /// Clearance and posture while trotting (from the second gait cycle on; `None` for an episode
+    /// shorter than that): foot heights, IMU height, pitch, roll, tendon at its limit.
+    pub posture: Option<PostureFigures>,
 }
 
 /// Runs one episode of `policy` from seed `seed` on a new simulation of `compiled` (its scene's
-/// env spec, start noise included) and reports it; `policy_label` names the policy in the report.
+/// env spec, start noise included) and reports it, with the trot's clearance and posture
+/// ([`PostureRecorder`]: the wall time includes reading the bodies' poses at every physics step);
+/// `policy_label` names the policy in the report.
 ///
 /// # Errors
 /// [`EvalError`] from the engine, env or policy.
@@ -40,9 +46,15 @@ pub fn rollout_report<P: Policy + ?Sized>(
     seed: u64,
 ) -> Result<RolloutReport, EvalError> {
     let mut env = compiled.env()?;
+    env.add_observer(PostureRecorder::new(compiled.scene()));
     let t0 = Instant::now();
     let summary = rollout(&mut env, policy, seed, None)?;
     let wall = t0.elapsed().as_secs_f64();
+    let posture = env
+        .remove_observer::<PostureRecorder>()
+        .map(|r| r.figures())
+        .transpose()?
+        .flatten();
     Ok(RolloutReport {
         backend: compiled.id(),
         terrain: compiled.scene().terrain().name.clone(),
@@ -50,6 +62,7 @@ pub fn rollout_report<P: Policy + ?Sized>(
         wall_seconds: wall,
         physics_steps_per_second: summary.physics_steps as f64 / wall.max(1e-12),
         summary,
+        posture,
     })
 }
 

@@ -82,6 +82,9 @@ pub fn run(a: GaitArgs) -> Result<(), BenchError> {
                 ))
                 .unwrap_or_else(|| "-".into())
         ))?;
+        if let Some(p) = &t.posture {
+            crate::output::outln(&format!("  {}", p.describe()))?;
+        }
     }
     Ok(())
 }

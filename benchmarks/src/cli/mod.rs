@@ -15,6 +15,7 @@ pub mod conformance;
 pub mod curves;
 pub mod evaluate;
 pub mod gait;
+pub mod open_loop;
 pub mod replay;
 pub mod report;
 pub mod rollout;

@@ -91,6 +91,9 @@ pub fn run(a: RolloutArgs) -> Result<(), BenchError> {
             s.mean_speed_mps,
             s.passed,
         ))?;
+        if let Some(p) = &report.posture {
+            crate::output::outln(&format!("  {}", p.describe()))?;
+        }
     }
     Ok(())
 }
