@@ -64,7 +64,7 @@ pub struct EngineConformance {
     pub comparisons: Vec<SceneComparison>,
     /// Energy drift against timestep (empty for an engine without canonical scenes).
     pub drift: Vec<DriftPoint>,
-    /// The twin's LF knee step response (0.3 rad, in free flight).
+    /// The twin's LF knee (faithful twin: LF reel) step response (0.3 rad, in free flight).
     pub servo_step: StepResponse,
     /// The twin standing on flat ground.
     pub standing: StandingSettle,

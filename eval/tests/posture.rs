@@ -7,7 +7,7 @@ use rat_core::engine::EngineId;
 use rat_core::spec::{InitNoiseSpec, TerrainSpec};
 use rat_eval::EvalError;
 use rat_eval::open_loop::{
-    OpenLoopStatus, OpenLoopTable, Twin, open_loop_episode, reference_scene,
+    OpenLoopPlan, OpenLoopStatus, OpenLoopTable, Twin, open_loop_episode, reference_scene,
 };
 use rat_eval::posture::{PostureFigures, percentile};
 use rat_eval::registry::builtin;
@@ -112,15 +112,14 @@ fn open_loop_episodes_are_bit_identical_for_a_seed() -> Result<(), EvalError> {
 #[test]
 fn the_table_runs_a_cell_next_to_the_authors_model() -> Result<(), EvalError> {
     let reference = rat_eval::open_loop::AuthorsReference::shipped()?;
-    let t = OpenLoopTable::run(
-        &builtin(),
-        &[EngineId::Rapier],
-        &[Twin::Rigid],
-        &["flat".to_string()],
-        1,
-        10,
-        &reference,
-    )?;
+    let mut plan = OpenLoopPlan {
+        engines: vec![EngineId::Rapier],
+        twins: vec![Twin::Rigid],
+        terrains: vec!["flat".into()],
+        starts: 1,
+        rl_steps: 10,
+    };
+    let t = OpenLoopTable::run(&builtin(), &plan, &reference, &mut |_| {})?;
     assert_eq!(t.cells.len(), 1);
     let s = t.cells[0].summary.as_ref().unwrap();
     assert_eq!(s.starts, 1);
@@ -128,15 +127,10 @@ fn the_table_runs_a_cell_next_to_the_authors_model() -> Result<(), EvalError> {
     assert!(md.contains("| flat | 10/0/0, 2.95 (2.94-2.96) |"), "{md}");
     assert!(md.contains("hind foot height p95 (mm) | 7.33 |"), "{md}");
     assert!(matches!(
-        OpenLoopTable::run(
-            &builtin(),
-            &[EngineId::Rapier],
-            &[Twin::Rigid],
-            &["flat".into()],
-            0,
-            10,
-            &reference
-        ),
+        {
+            plan.starts = 0;
+            OpenLoopTable::run(&builtin(), &plan, &reference, &mut |_| {})
+        },
         Err(EvalError::Config {
             field: "starts",
             ..

@@ -405,8 +405,9 @@ pub struct StandingSettle {
     pub final_speed_mps: f64,
 }
 
-/// Measures the step response of the LF knee (a `step_rad` step from the standing target) with the
-/// robot in free flight, over `window_s`.
+/// Measures the step response of the LF knee servo (the faithful twin's LF reel; a `step_rad` step
+/// from the standing target, turned round where it would leave the allowed range: the response's
+/// `step_rad` says which) with the robot in free flight, over `window_s`.
 ///
 /// # Errors
 /// [`BackendError`] from the backend.
@@ -426,6 +427,20 @@ pub fn servo_step_response<B: PhysicsBackend>(
     b.reset(&init)?;
     let mut targets = init.joint_targets;
     let start = targets[j];
+    // Turned round where the step would leave the joint's range or the servo's command range (the
+    // faithful twin's reel stands near the top of its command range), as the conformance kit does.
+    let (lo, hi) = {
+        let m = &scene.model().joints[j];
+        (
+            m.range_rad.0.max(m.command_range_rad.0),
+            m.range_rad.1.min(m.command_range_rad.1),
+        )
+    };
+    let step_rad = if (lo..=hi).contains(&(start + step_rad)) {
+        step_rad
+    } else {
+        -step_rad
+    };
     targets[j] += step_rad;
     b.set_joint_targets(&targets);
     let n = (window_s / dt).round() as usize;

@@ -5,7 +5,7 @@ use super::{check_count, print_json, rl_steps_u32};
 use crate::error::BenchError;
 use clap::Args;
 use rat_core::spec::TerrainSpec;
-use rat_eval::open_loop::{AuthorsReference, OpenLoopTable, Twin};
+use rat_eval::open_loop::{AuthorsReference, OpenLoopPlan, OpenLoopTable, Twin};
 use rat_eval::registry::builtin;
 use std::path::PathBuf;
 
@@ -115,9 +115,33 @@ pub fn run(a: OpenLoopArgs) -> Result<(), BenchError> {
         Some(out) => Some(crate::lock::OutLock::acquire(out)?),
         None => None,
     };
-    let table = OpenLoopTable::run(
-        &registry, &engines, &twins, &terrains, a.starts, rl_steps, &reference,
-    )?;
+    let t0 = std::time::Instant::now();
+    let mut progress = |c: &rat_eval::open_loop::OpenLoopCell| {
+        let what = match (&c.summary, &c.error) {
+            (Some(s), _) => format!(
+                "passed {} stuck {} fallen {}, {:.3} m",
+                s.passed, s.stuck, s.fallen, s.distance_mean_m
+            ),
+            (None, Some(e)) => e.clone(),
+            (None, None) => "-".into(),
+        };
+        // Progress is best effort: a closed stderr does not stop the table.
+        let _ = crate::output::note(&format!(
+            "{} twin, {}, {}: {what} ({:.0} s)",
+            c.twin,
+            c.engine,
+            c.terrain,
+            t0.elapsed().as_secs_f64()
+        ));
+    };
+    let plan = OpenLoopPlan {
+        engines,
+        twins,
+        terrains,
+        starts: a.starts,
+        rl_steps,
+    };
+    let table = OpenLoopTable::run(&registry, &plan, &reference, &mut progress)?;
     if let Some(out) = &a.out {
         table.write(out)?;
     }

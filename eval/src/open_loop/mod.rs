@@ -46,7 +46,7 @@ use serde::Serialize;
 pub mod reference;
 pub mod table;
 pub use reference::AuthorsReference;
-pub use table::{OpenLoopCell, OpenLoopTable};
+pub use table::{OpenLoopCell, OpenLoopPlan, OpenLoopTable};
 
 /// Offset of the authors' obstacles relative to the shipped terrains' (m).
 pub const AUTHORS_OFFSET_M: f64 = 0.045;

@@ -25,6 +25,21 @@ pub struct OpenLoopCell {
     pub error: Option<String>,
 }
 
+/// What an [`OpenLoopTable`] runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OpenLoopPlan {
+    /// Engines, in column order.
+    pub engines: Vec<EngineId>,
+    /// Twins, in column order.
+    pub twins: Vec<Twin>,
+    /// Shipped terrain names, in row order.
+    pub terrains: Vec<String>,
+    /// Noisy starts per cell (seeds `0..starts`).
+    pub starts: u64,
+    /// Clusters per episode.
+    pub rl_steps: u32,
+}
+
 /// The whole table (see the [module](self)).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct OpenLoopTable {
@@ -39,20 +54,19 @@ pub struct OpenLoopTable {
 }
 
 impl OpenLoopTable {
-    /// Runs every cell. A twin an engine does not support (`BackendError::Unsupported`) becomes a
-    /// cell without figures that says why; every other error stops the table.
+    /// Runs every cell, calling `progress` after each. A twin an engine does not support
+    /// (`BackendError::Unsupported`) becomes a cell without figures that says why; every other
+    /// error stops the table.
     ///
     /// # Errors
     /// [`EvalError::Config`] for no start, [`EvalError`] from a scene or an episode.
     pub fn run(
         registry: &Registry,
-        engines: &[EngineId],
-        twins: &[Twin],
-        terrains: &[String],
-        starts: u64,
-        rl_steps: u32,
+        plan: &OpenLoopPlan,
         reference: &AuthorsReference,
+        progress: &mut dyn FnMut(&OpenLoopCell),
     ) -> Result<OpenLoopTable, EvalError> {
+        let (starts, rl_steps) = (plan.starts, plan.rl_steps);
         if starts == 0 {
             return Err(EvalError::Config {
                 field: "starts",
@@ -61,10 +75,10 @@ impl OpenLoopTable {
             });
         }
         let mut cells = vec![];
-        for terrain in terrains {
-            for &twin in twins {
+        for terrain in &plan.terrains {
+            for &twin in &plan.twins {
                 let scene = reference_scene(twin, terrain)?;
-                for &engine in engines {
+                for &engine in &plan.engines {
                     let (summary, error) =
                         match open_loop_episodes(registry, engine, &scene, starts, rl_steps) {
                             Ok(eps) => (OpenLoopSummary::of(terrain, &eps), None),
@@ -82,17 +96,20 @@ impl OpenLoopTable {
                             }
                             Err(e) => return Err(e),
                         };
-                    cells.push(OpenLoopCell {
+                    let cell = OpenLoopCell {
                         engine,
                         twin,
                         terrain: terrain.clone(),
                         summary,
                         error,
-                    });
+                    };
+                    progress(&cell);
+                    cells.push(cell);
                 }
             }
         }
-        let authors = terrains
+        let authors = plan
+            .terrains
             .iter()
             .filter_map(|t| reference.terrain(t).map(|r| (t.clone(), *r)))
             .collect();

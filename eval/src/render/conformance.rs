@@ -40,7 +40,7 @@ pub fn markdown(r: &ConformanceReport) -> String {
             ));
         }
     }
-    s.push_str("\n## The twin's servo (LF knee, 0.3 rad step, free flight) and standing\n\n| engine | rise time (ms) | overshoot | settling (ms) | steady error (mrad) | standing height (m) | settling (s) | final speed (mm/s) |\n|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    s.push_str("\n## The twin's servo (LF knee; faithful twin: LF reel m2; 0.3 rad step, free flight) and standing\n\n| engine | rise time (ms) | overshoot | settling (ms) | steady error (mrad) | standing height (m) | settling (s) | final speed (mm/s) |\n|---|---:|---:|---:|---:|---:|---:|---:|\n");
     for e in &r.engines {
         let st = &e.servo_step;
         s.push_str(&format!(
