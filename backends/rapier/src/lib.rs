@@ -36,6 +36,7 @@ mod backend;
 mod canonical;
 mod convert;
 mod engine;
+mod faithful;
 mod model;
 mod patch;
 mod scene;
@@ -45,6 +46,7 @@ mod world;
 
 pub use backend::{ContactReport, RapierBackend, RapierSnapshot};
 pub use engine::RapierEngine;
+pub use faithful::contact_softness;
 pub use model::RapierModel;
 pub use servo::{MIN_KD, Servo};
 pub use settings::{DivergenceLimits, RapierSettings, ServoLaw};

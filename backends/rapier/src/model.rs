@@ -70,15 +70,13 @@ impl RapierModel {
     ///
     /// # Errors
     /// [`BackendError::Invalid`] naming a setting out of its range;
-    /// [`BackendError::Unsupported`] for the faithful twin (its tendons, springs and passive joints
-    /// are not ported to Rapier yet); [`BackendError::Build`] when Rapier refuses the model (a joint that would close a loop, mass properties it cannot
+    /// [`BackendError::Build`] when Rapier refuses the model (a joint that would close a loop, mass properties it cannot
     /// represent).
     pub fn new(
         scene: &CompiledScene,
         settings: RapierSettings,
     ) -> Result<RapierModel, BackendError> {
         settings.validate()?;
-        rat_core::model::ensure_rigid(scene.model(), crate::NAME)?;
         let (world, robot) =
             scene::build(scene.model(), scene.terrain(), &settings).map_err(build_err)?;
         Ok(RapierModel::assemble(

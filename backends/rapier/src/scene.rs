@@ -14,6 +14,7 @@
 //!   friction is the larger of its two colliders' coefficients, MuJoCo's rule.
 
 use crate::convert::{real, rotation, vector};
+use crate::faithful::{self, PassiveSlot, TendonSlot};
 use crate::rapier::na::Unit;
 use crate::rapier::prelude::*;
 use crate::servo::Servo;
@@ -68,6 +69,10 @@ pub(crate) struct RobotHandles {
     pub terrain_colliders: Vec<ColliderHandle>,
     /// Every robot collider with its body and geom index in the model.
     pub geom_colliders: Vec<(usize, usize, ColliderHandle)>,
+    /// The passive sprung joints (the faithful twin's knees and ankles), the model's order.
+    pub passive: Vec<PassiveSlot>,
+    /// The leg tendons (the faithful twin's), LF, RF, LH, RH.
+    pub tendons: Vec<TendonSlot>,
 }
 
 fn robot_groups() -> InteractionGroups {
@@ -258,6 +263,15 @@ pub(crate) fn build(
     let mut world = PhysicsWorld::new();
     world.gravity = Vector::new(0.0, 0.0, real(-model.gravity_mps2));
     world.integration_parameters = integration_parameters(model.timestep_s, s);
+    if let Some(d) = &model.dynamics {
+        // The faithful twin carries its own contact softness (MuJoCo's), mapped as
+        // `faithful::contact_softness` says; it replaces the settings' contact values.
+        let (hz, zeta) = faithful::contact_softness(d);
+        world.integration_parameters.static_contact_softness =
+            SpringCoefficients::new(real(hz), real(zeta));
+        world.integration_parameters.contact_softness =
+            SpringCoefficients::new(real(hz), real(zeta));
+    }
     let mut collider_names = add_terrain(&mut world, terrain);
     let terrain_colliders = collider_names.iter().map(|(h, _)| *h).collect();
     let mut geom_colliders = vec![];
@@ -328,6 +342,15 @@ pub(crate) fn build(
             })?;
         slots.push((jm.child, servo, motor_damping));
     }
+    let mut passive = Vec::with_capacity(model.passive_joints.len());
+    for (p, pj) in model.passive_joints.iter().enumerate() {
+        let (slot, joint) = faithful::passive_joint(model, p, h);
+        world
+            .multibody_joints
+            .insert(bodies[pj.parent], bodies[pj.child], joint, true)
+            .ok_or_else(|| format!("Rapier refused passive joint {p} ({})", pj.name))?;
+        passive.push((pj.child, slot));
+    }
 
     let trunk = bodies[0];
     let root = *world
@@ -368,6 +391,26 @@ pub(crate) fn build(
             motor_damping,
         });
     }
+    let mut passive_slots = Vec::with_capacity(passive.len());
+    for (child, mut slot) in passive {
+        let link = *world
+            .multibody_joints
+            .rigid_body_link(bodies[child])
+            .ok_or("a leg body is not in a multibody")?;
+        if link.multibody != root.multibody {
+            return Err("the legs are not all in the trunk's multibody".into());
+        }
+        let mb = world
+            .multibody_joints
+            .get_multibody(root.multibody)
+            .ok_or("missing multibody")?;
+        slot.link = link.id;
+        slot.dof = mb
+            .link(link.id)
+            .ok_or("missing multibody link")?
+            .assembly_id();
+        passive_slots.push(slot);
+    }
     let mb = world
         .multibody_joints
         .get_multibody_mut(root.multibody)
@@ -378,6 +421,10 @@ pub(crate) fn build(
     for slot in &joints {
         mb.damping_mut()[slot.dof] = real(slot.servo.damping);
         mb.armature_mut()[slot.dof] = real(slot.servo.armature);
+    }
+    // Passive joints: the damping is in their motor row (MuJoCo's Euler law), the armature here.
+    for slot in &passive_slots {
+        mb.armature_mut()[slot.dof] = real(slot.armature);
     }
     let joints: [JointSlot; NUM_JOINTS] = joints
         .try_into()
@@ -398,6 +445,8 @@ pub(crate) fn build(
             joints,
             feet,
             trunk_com,
+            passive: passive_slots,
+            tendons: faithful::tendon_slots(model),
             foot_tips,
             foot_bodies,
             collider_names,

@@ -49,6 +49,14 @@ impl RapierBackend {
         }
         self.state.q_start = q;
         self.state.step_targets = self.state.targets;
+        {
+            let mb = self
+                .world
+                .multibody_joints
+                .get_multibody(self.model.robot.multibody)
+                .expect("the robot's multibody exists for the lifetime of the world");
+            crate::faithful::apply_tendons(&mut self.world.bodies, mb, &self.model.robot);
+        }
         let world = &mut self.world;
         let outcome = catch_unwind(AssertUnwindSafe(|| world.step()));
         self.state.steps += 1;

@@ -193,6 +193,21 @@ impl RapierBackend {
         })
     }
 
+    /// Angle (rad) of passive joint `index` (the model's
+    /// [`passive_joints`](rat_core::model::RobotModel::passive_joints) order: the faithful twin's
+    /// knee and ankle of LF, RF, LH, RH), `None` past the last one (the rigid twin has none).
+    pub fn passive_angle(&self, index: usize) -> Option<f64> {
+        let slot = self.model.robot.passive.get(index)?;
+        let mb = self.multibody();
+        mb.link(slot.link).map(|l| f(l.joint().coords()[3]))
+    }
+
+    /// Rate (rad/s) of passive joint `index`, as [`passive_angle`](Self::passive_angle).
+    pub fn passive_velocity(&self, index: usize) -> Option<f64> {
+        let slot = self.model.robot.passive.get(index)?;
+        Some(f(self.multibody().generalized_velocity()[slot.dof]))
+    }
+
     /// The trunk's centre-of-mass velocity and angular velocity in the world (m/s, rad/s): the
     /// free root's generalized velocities (Rapier's `RigidBody` velocities of multibody links are
     /// one step stale after `step`), zero on the fixed stand.

@@ -32,6 +32,10 @@ impl PhysicsBackend for RapierBackend {
         for (j, slot) in self.model.robot.joints.iter().enumerate() {
             disp[slot.dof] = real(initial.joint_angles[j]);
         }
+        // The faithful twin's passive joints start at their `start_rad`, as in MuJoCo.
+        for slot in &self.model.robot.passive {
+            disp[slot.dof] = real(slot.start);
+        }
         let bodies = &mut self.world.bodies;
         let mb = self
             .world
