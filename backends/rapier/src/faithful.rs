@@ -19,6 +19,7 @@
 
 use crate::convert::{f, real, vector};
 use crate::rapier::prelude::*;
+use crate::settings::FaithfulContact;
 use rat_core::model::{FaithfulDynamics, RobotModel};
 use rat_core::tendon::{LimitPenalty, TendonClosedForm};
 
@@ -42,9 +43,10 @@ pub(crate) struct PassiveSlot {
 }
 
 impl PassiveSlot {
-    /// The motor damping `c - k h` (N m s/rad) that makes Rapier's motor row MuJoCo's Euler law.
+    /// The motor damping `c - k h` (N m s/rad) that makes Rapier's motor row MuJoCo's Euler law,
+    /// with `c` at least [`MIN_KD`](crate::MIN_KD) (the row degenerates at `c = 0`).
     pub(crate) fn motor_damping(&self, h: f64) -> f64 {
-        self.damping - self.stiffness * h
+        self.damping.max(crate::MIN_KD) - self.stiffness * h
     }
 }
 
@@ -154,27 +156,36 @@ pub(crate) fn passive_joint(model: &RobotModel, p: usize, h: f64) -> (PassiveSlo
     (slot, joint.into())
 }
 
-/// Rapier's contact softness for the faithful twin's MuJoCo contact softness (`solref` time
-/// constant `tc` and damping ratio `zeta`, `solimp` impedance `d`).
+/// Rapier's contact softness `(natural frequency in Hz, damping ratio)` for the faithful twin's
+/// MuJoCo contact softness under `mapping` (`None`: keep the settings'), from its `solref`
+/// time constant `tc` and damping ratio `zeta` and its `solimp` impedance `d`.
 ///
 /// MuJoCo's soft contact accelerates a penetration `r` by `(1 - d) a0 + d a_ref` with
 /// `a_ref = -b r' - k r`, `k = 1 / (d^2 tc^2 zeta^2)`, `b = 2 / (d tc)`: at rest it sinks
 /// `(1 - d) g / (d k)`, a spring of stiffness `m k d / (1 - d)` per effective mass `m` in
-/// statics, the stiffness [`LimitPenalty`] uses for the tendons. Rapier's soft contact is a pure
-/// spring-damper per effective mass, `omega^2` and `2 zeta omega`. This maps as
-/// [`LimitPenalty`] does: `omega = sqrt(k d / (1 - d))` (the same static sink as MuJoCo at
-/// `d = impedance_max`) and critical damping (`zeta = 1`). What has no equivalent: the impedance's
+/// statics, the stiffness [`LimitPenalty`] uses for the tendons; its dynamics has the frequency
+/// `sqrt(d k)` and damping ratio `sqrt(d) zeta`. Rapier's soft contact is a pure spring-damper per
+/// effective mass, `omega^2` and `2 zeta omega`, so one of the two can match:
+/// [`FaithfulContact::StaticStiffness`] (the default) maps as [`LimitPenalty`] does,
+/// `omega = sqrt(k d / (1 - d))` (MuJoCo's sink at rest at `d = impedance_max`) and critical
+/// damping; [`FaithfulContact::DynamicFrequency`] matches the dynamics instead. What has no equivalent: the impedance's
 /// rise over `width` (`impedance_min`, `midpoint`, `power`: Rapier's stiffness is one number),
 /// the `(1 - d)` share of the unconstrained acceleration that MuJoCo leaves in the contact (so
 /// the contact's dynamic frequency, `sqrt(d k)`, is not matched), `impratio` (Rapier's friction
 /// rows are not softened separately) and MuJoCo's elliptic cone and `noslip` passes (Rapier has
 /// a pyramid of two friction rows).
-pub fn contact_softness(d: &FaithfulDynamics) -> (f64, f64) {
+pub fn contact_softness(d: &FaithfulDynamics, mapping: FaithfulContact) -> Option<(f64, f64)> {
     let s = &d.contact_softness;
     let dm = s.impedance_max;
     let k = 1.0 / (dm * dm * s.time_constant_s.powi(2) * s.damping_ratio.powi(2));
-    let omega = (k * dm / (1.0 - dm)).sqrt();
-    (omega / (2.0 * std::f64::consts::PI), 1.0)
+    let hz = |omega: f64| omega / (2.0 * std::f64::consts::PI);
+    match mapping {
+        FaithfulContact::StaticStiffness => Some((hz((k * dm / (1.0 - dm)).sqrt()), 1.0)),
+        FaithfulContact::DynamicFrequency => {
+            Some((hz((k * dm).sqrt()), dm.sqrt() * s.damping_ratio))
+        }
+        FaithfulContact::Settings => None,
+    }
 }
 
 /// Applies every tendon's penalty torques for the coming step: resets the user torques of the
@@ -213,6 +224,90 @@ pub(crate) fn apply_tendons(
             let torque = axis * real(tau);
             bodies[child].add_torque(torque, false);
             bodies[parent].add_torque(-torque, false);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rat_core::spec::RobotSpec;
+
+    fn slots() -> (RobotModel, Vec<TendonSlot>) {
+        let model = RobotModel::compile(&RobotSpec::faithful()).unwrap();
+        let t = tendon_slots(&model);
+        (model, t)
+    }
+
+    /// At rest (no stretch rate) the generalized forces are minus the gradient of the penalty's
+    /// energy `K x^2 / 2` (with `K` frozen at the point: the effective mass varies with the knee),
+    /// by central differences in `m2` and in the knee angle.
+    #[test]
+    fn tendon_torques_are_the_penalty_energy_gradient() {
+        let (model, slots) = slots();
+        for t in &slots {
+            let knee = &model.passive_joints[t.knee];
+            let (lo, hi) = knee.range_rad;
+            let mut checked = 0;
+            for k in 1..40 {
+                let theta = lo + (hi - lo) * k as f64 / 40.0;
+                // Reel angles that stretch the tendon by 0.1 to 2 mm at this knee angle.
+                let base = (t.length_max_m - t.closed_form.length_m(0.0, theta))
+                    / t.closed_form.reel_moment_arm_m;
+                for stretch in [1e-4, 1e-3, 2e-3] {
+                    let m2 = base + stretch / t.closed_form.reel_moment_arm_m;
+                    let s = t.state(m2, theta, 0.0, 0.0);
+                    assert!((s.stretch_m - stretch).abs() < 1e-12, "{}", s.stretch_m);
+                    let arms = t.closed_form.moment_arms_m(theta);
+                    let m_eff = LimitPenalty::effective_mass_kg(arms, t.i_reel, t.i_knee);
+                    let kk = t.penalty.stiffness_n_per_m(m_eff);
+                    let energy = |m2: f64, th: f64| {
+                        let x = t.closed_form.length_m(m2, th) - t.length_max_m;
+                        0.5 * kk * x.max(0.0).powi(2)
+                    };
+                    let h = 1e-7;
+                    let d_m2 = -(energy(m2 + h, theta) - energy(m2 - h, theta)) / (2.0 * h);
+                    let d_th = -(energy(m2, theta + h) - energy(m2, theta - h)) / (2.0 * h);
+                    let scale = s.tension_n * 0.02;
+                    assert!(
+                        (s.torques_nm.0 - d_m2).abs() < 1e-6 * scale.max(1e-3),
+                        "tau_m2 {} vs {d_m2}",
+                        s.torques_nm.0
+                    );
+                    assert!(
+                        (s.torques_nm.1 - d_th).abs() < 1e-6 * scale.max(1e-3),
+                        "tau_knee {} vs {d_th}",
+                        s.torques_nm.1
+                    );
+                    // The tension pulls the tendon shorter: it does negative work on a stretch.
+                    assert!(s.torques_nm.0 * arms.0 + s.torques_nm.1 * arms.1 < 0.0);
+                    checked += 1;
+                }
+            }
+            assert!(checked > 100);
+            // Slack: nothing.
+            let s = t.state(0.0, knee.rest_rad, 0.0, 0.0);
+            if s.stretch_m < 0.0 {
+                assert_eq!(s.torques_nm, (0.0, 0.0));
+            }
+        }
+    }
+
+    /// The effective mass is within the documented 3 % of the armature-only formula, and the
+    /// penalty's stiffness about the hind knee is below the explicit step's stability bound.
+    #[test]
+    fn effective_mass_and_stability() {
+        let (model, slots) = slots();
+        for t in &slots {
+            let knee = &model.passive_joints[t.knee];
+            let arms = t.closed_form.moment_arms_m(knee.start_rad);
+            let m = LimitPenalty::effective_mass_kg(arms, t.i_reel, t.i_knee);
+            let a = LimitPenalty::effective_mass_kg(arms, 6.5e-4, 6.5e-5);
+            assert!((m / a - 1.0).abs() < 0.03, "{m} vs {a}");
+            // omega h of the penalty spring on the knee alone: K arm^2 / I_knee.
+            let k = t.penalty.stiffness_n_per_m(m) * arms.1 * arms.1;
+            let omega_h = (k / t.i_knee).sqrt() * model.timestep_s;
+            assert!(omega_h < 1.0, "{omega_h}");
         }
     }
 }

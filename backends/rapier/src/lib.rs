@@ -49,7 +49,7 @@ pub use engine::RapierEngine;
 pub use faithful::contact_softness;
 pub use model::RapierModel;
 pub use servo::{MIN_KD, Servo};
-pub use settings::{DivergenceLimits, RapierSettings, ServoLaw};
+pub use settings::{DivergenceLimits, FaithfulContact, RapierSettings, ServoLaw};
 
 /// The backend's name, as [`PhysicsBackend::name`](rat_core::backend::PhysicsBackend::name)
 /// reports it.

@@ -1,6 +1,7 @@
 //! Domain randomisation without a rebuild: a [`RapierModel`] of a sampled scene made from the
 //! base scene's by writing what a sample changes (masses, inertias and centres of mass, frictions,
-//! servo gains and torque limits) into a copy of its world.
+//! servo gains and torque limits) into a copy of its world. It covers the faithful twin's layout
+//! too (its passive joints do not change with a sample; its tendon table is recomputed).
 //!
 //! The writes repeat what [`scene::build`] computes from those values, in the same order where
 //! Rapier derives state from them, so the patched world is the freshly built world of the sampled
@@ -160,6 +161,9 @@ fn patch(
     }
     scene::check_mass_properties(&mut w.bodies, &w.colliders, model, &robot.bodies)?;
     robot.trunk_com = model.bodies[0].com;
+    // The faithful twin's tendon penalties use the links' inertias (the passive joints do not
+    // change with a sample: a scene that changes them is built).
+    robot.tendons = crate::faithful::tendon_slots(model);
     Ok(())
 }
 
@@ -204,8 +208,11 @@ mod tests {
     #[test]
     fn a_patched_model_is_the_freshly_built_one_bit_for_bit() {
         let engine = RapierEngine::default();
-        for terrain in ["flat", "planks"] {
-            let base = CompiledScene::shipped(terrain).unwrap();
+        for (terrain, base) in [
+            ("flat", CompiledScene::shipped("flat").unwrap()),
+            ("planks", CompiledScene::shipped("planks").unwrap()),
+            ("faithful flat", CompiledScene::faithful("flat").unwrap()),
+        ] {
             let model = Arc::new(engine.compile(&base).unwrap());
             for seed in 0..4 {
                 let (sample, _) = randomization()

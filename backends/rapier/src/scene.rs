@@ -197,7 +197,10 @@ pub(crate) fn check_mass_properties(
     model: &RobotModel,
     bodies: &[RigidBodyHandle],
 ) -> Result<(), String> {
-    let tol = if crate::DOUBLE_PRECISION { 1e-9 } else { 1e-4 };
+    // 1e-8 in f64: the faithful twin's randomised reels (two equal principal moments near
+    // 4e-8 kg m^2) come back from Rapier 1.3e-9 off (relative to the tensor's norm, i.e. 1e-16
+    // kg m^2), which 1e-9 refused.
+    let tol = if crate::DOUBLE_PRECISION { 1e-8 } else { 1e-4 };
     for (i, (b, h)) in model.bodies.iter().zip(bodies).enumerate() {
         let rb = &mut rigid_bodies[*h];
         rb.recompute_mass_properties_from_colliders(colliders);
@@ -263,10 +266,12 @@ pub(crate) fn build(
     let mut world = PhysicsWorld::new();
     world.gravity = Vector::new(0.0, 0.0, real(-model.gravity_mps2));
     world.integration_parameters = integration_parameters(model.timestep_s, s);
-    if let Some(d) = &model.dynamics {
+    if let Some((hz, zeta)) = model
+        .dynamics
+        .and_then(|d| faithful::contact_softness(&d, s.faithful_contact))
+    {
         // The faithful twin carries its own contact softness (MuJoCo's), mapped as
         // `faithful::contact_softness` says; it replaces the settings' contact values.
-        let (hz, zeta) = faithful::contact_softness(d);
         world.integration_parameters.static_contact_softness =
             SpringCoefficients::new(real(hz), real(zeta));
         world.integration_parameters.contact_softness =

@@ -49,6 +49,24 @@ impl Default for DivergenceLimits {
     }
 }
 
+/// How the faithful twin's MuJoCo contact softness ([`FaithfulDynamics`]) becomes Rapier's contact
+/// natural frequency and damping ratio (see [`contact_softness`](crate::contact_softness)).
+///
+/// [`FaithfulDynamics`]: rat_core::model::FaithfulDynamics
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FaithfulContact {
+    /// MuJoCo's stiffness in statics, `omega = sqrt(k d / (1 - d))`, critically damped: the same
+    /// sink at rest as MuJoCo, as the tendon penalty (the default).
+    #[default]
+    StaticStiffness,
+    /// MuJoCo's contact dynamics, `omega = sqrt(d k)`, damping ratio `sqrt(d) zeta`: the same
+    /// response time, a sink `1 / (1 - d)` times deeper at rest (measurements only).
+    DynamicFrequency,
+    /// Ignore the twin's softness and use [`RapierSettings::contact_natural_frequency_hz`] and
+    /// [`RapierSettings::contact_damping_ratio`] (measurements only).
+    Settings,
+}
+
 /// Rapier solver settings used by [`RapierBackend`](crate::RapierBackend).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RapierSettings {
@@ -81,6 +99,8 @@ pub struct RapierSettings {
     pub fixed_trunk: bool,
     /// Divergence thresholds.
     pub divergence: DivergenceLimits,
+    /// The faithful twin's contact softness mapping (unused by the rigid twin).
+    pub faithful_contact: FaithfulContact,
 }
 
 impl Default for RapierSettings {
@@ -100,6 +120,7 @@ impl Default for RapierSettings {
             servo_law: ServoLaw::MujocoImplicitFast,
             fixed_trunk: false,
             divergence: DivergenceLimits::default(),
+            faithful_contact: FaithfulContact::StaticStiffness,
         }
     }
 }

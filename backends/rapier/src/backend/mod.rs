@@ -202,6 +202,50 @@ impl RapierBackend {
         mb.link(slot.link).map(|l| f(l.joint().coords()[3]))
     }
 
+    /// Puts passive joint `index` at `angle_rad` at rest (for tests and diagnostics: a spring's
+    /// free response); the other coordinates keep their values.
+    ///
+    /// # Errors
+    /// [`BackendError::Invalid`] naming the joint when `index` is past the last passive joint or
+    /// the angle is not finite or outside the joint's range.
+    pub fn set_passive_angle(&mut self, index: usize, angle_rad: f64) -> Result<(), BackendError> {
+        let model = self.model.scene.model();
+        let Some(pj) = model.passive_joints.get(index) else {
+            return Err(BackendError::Invalid {
+                backend: NAME.into(),
+                field: "passive joint index".into(),
+                value: index.to_string(),
+                reason: format!(
+                    "the robot has {} passive joints",
+                    model.passive_joints.len()
+                ),
+            });
+        };
+        let (lo, hi) = pj.range_rad;
+        if !(lo..=hi).contains(&angle_rad) {
+            return Err(BackendError::Invalid {
+                backend: NAME.into(),
+                field: format!("angle of {}", pj.name),
+                value: angle_rad.to_string(),
+                reason: format!("must be finite and inside [{lo}, {hi}] rad"),
+            });
+        }
+        let slot = self.model.robot.passive[index];
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody_mut(self.model.robot.multibody)
+            .expect("the robot's multibody exists for the lifetime of the world");
+        let mut disp = vec![real(0.0); mb.ndofs()];
+        disp[slot.dof] =
+            real(angle_rad) - mb.link(slot.link).map_or(0.0, |l| l.joint().coords()[3]);
+        mb.apply_displacements(&disp);
+        mb.generalized_velocity_mut()[slot.dof] = 0.0;
+        mb.forward_kinematics(&self.world.bodies, true);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
+        Ok(())
+    }
+
     /// Rate (rad/s) of passive joint `index`, as [`passive_angle`](Self::passive_angle).
     pub fn passive_velocity(&self, index: usize) -> Option<f64> {
         let slot = self.model.robot.passive.get(index)?;

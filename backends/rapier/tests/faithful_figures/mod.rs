@@ -181,8 +181,8 @@ pub fn pct(x: &[f64], p: f64) -> f64 {
     }
 }
 
-/// The settings the figures run with: the defaults, `SUBSTEPS` and `PGS` from the environment
-/// (for measurements).
+/// The settings the figures run with: the defaults; `SUBSTEPS`, `PGS` and `CONTACT` (`dynamic`,
+/// `settings`) from the environment change them (for measurements).
 pub fn settings() -> RapierSettings {
     let var = |k: &str| std::env::var(k).ok().and_then(|v| v.parse().ok());
     let mut s = RapierSettings::default();
@@ -191,6 +191,11 @@ pub fn settings() -> RapierSettings {
     }
     if let Some(n) = var("PGS") {
         s.pgs_iterations = n;
+    }
+    match std::env::var("CONTACT").as_deref() {
+        Ok("dynamic") => s.faithful_contact = rat_rapier::FaithfulContact::DynamicFrequency,
+        Ok("settings") => s.faithful_contact = rat_rapier::FaithfulContact::Settings,
+        _ => {}
     }
     s
 }
