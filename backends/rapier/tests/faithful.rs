@@ -1,20 +1,23 @@
 //! The faithful twin (`models/robot/rat-faithful.toml`) in Rapier: the emulated tendon acting in
 //! the engine, the passive springs' free response, the start pose, determinism, and the open-loop
 //! trot's figures from noisy starts against the authors' own model
-//! (`models/reference/authors-open-loop.json`), with the MuJoCo test's definitions and tolerances.
+//! (`models/reference/authors-open-loop.json`), with `rat_eval::open_loop`'s definitions and the
+//! MuJoCo test's tolerances.
 //! CI runs a 3-start subset; the full 10-start set is the `faithful_reference` example
 //! (`cargo run --release -p rat-rapier --example faithful_reference`), whose output is committed in
 //! `models/reference/faithful-rapier.txt`.
-mod faithful_figures;
-
-use faithful_figures::{describe, episodes, pct, pool, published};
 use rat_core::backend::PhysicsBackend;
 use rat_core::env::Env;
 use rat_core::model::RobotModel;
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{RobotSpec, Scene, TerrainSpec};
 use rat_core::tendon::LimitPenalty;
-use rat_rapier::{RapierBackend, RapierSettings};
+use rat_eval::open_loop::{
+    AuthorsReference, OpenLoopEpisode, OpenLoopStatus, OpenLoopSummary, Twin, open_loop_episode,
+    reference_scene,
+};
+use rat_rapier::{RapierBackend, RapierModel, RapierSettings};
+use std::sync::Arc;
 
 /// Starts of the CI subset.
 const CI_STARTS: u64 = 3;
@@ -180,7 +183,7 @@ fn the_emulated_tendon_balances_the_knee_spring() {
 
 #[test]
 fn the_start_pose_is_inside_every_limit_and_applied_on_reset() {
-    let scene = faithful_figures::scene("flat");
+    let scene = reference_scene(Twin::Faithful, "flat").unwrap();
     let m = scene.model();
     for t in &m.tendons {
         let knee = &m.passive_joints[t.knee_joint];
@@ -236,7 +239,7 @@ fn the_start_pose_is_inside_every_limit_and_applied_on_reset() {
 /// settle and 20 clusters of the trot.
 #[test]
 fn the_same_seed_twice_is_bit_identical() {
-    let scene = faithful_figures::scene("planks");
+    let scene = reference_scene(Twin::Faithful, "planks").unwrap();
     let run = || {
         let mut env = Env::new(RapierBackend::new(&scene).unwrap(), &scene);
         let init = env.initial_state(7);
@@ -271,87 +274,85 @@ fn the_same_seed_twice_is_bit_identical() {
     assert!(a == c, "two runs of seed 7 differ");
 }
 
+/// `starts` open-loop episodes of 200 clusters on `terrain` and their summary.
+fn episodes(terrain: &str, starts: u64) -> (Vec<OpenLoopEpisode>, OpenLoopSummary) {
+    let scene = reference_scene(Twin::Faithful, terrain).unwrap();
+    let model = Arc::new(RapierModel::new(&scene, RapierSettings::default()).unwrap());
+    let eps: Vec<_> = (0..starts)
+        .map(|seed| {
+            let mut env = Env::new(RapierBackend::from_model(model.clone()), &scene);
+            open_loop_episode(&mut env, seed, 200).unwrap()
+        })
+        .collect();
+    let summary = OpenLoopSummary::of(terrain, &eps).unwrap();
+    eprintln!("{}", summary.describe());
+    (eps, summary)
+}
+
 #[test]
 fn flat_trot_matches_the_authors_model() {
-    let eps = episodes("flat", 0..CI_STARTS, 200);
-    eprintln!("{}", describe("flat", &eps));
-    let r = published("flat");
+    let (_, s) = episodes("flat", CI_STARTS);
+    let r = AuthorsReference::shipped().unwrap();
+    let r = r.terrain("flat").unwrap();
     let speed_ref = 0.157; // issue 11; the published model's 0.156 m/s over its 201 clusters
-    let speed = eps.iter().map(|e| e.speed_mps).sum::<f64>() / eps.len() as f64;
+    assert_eq!(s.passed, s.starts, "{}", s.describe());
     assert!(
-        eps.iter().all(|e| e.status == "passed"),
-        "{}",
-        describe("flat", &eps)
+        (s.speed_mean_mps / speed_ref - 1.0).abs() < 0.10,
+        "flat speed {} m/s vs {speed_ref}",
+        s.speed_mean_mps
+    );
+    let p = s.posture.unwrap();
+    let f = r.flat_figures.unwrap();
+    assert!(
+        (p.hind_foot_height_m.p95 - 0.0072).abs() < 0.002,
+        "hind p95 {} (published {})",
+        p.hind_foot_height_m.p95,
+        f.hind_foot_height_m.p95
     );
     assert!(
-        (speed / speed_ref - 1.0).abs() < 0.10,
-        "flat speed {speed} m/s vs {speed_ref}"
+        (p.front_foot_height_m.p95 - 0.0211).abs() < 0.002,
+        "front p95 {} (published {})",
+        p.front_foot_height_m.p95,
+        f.front_foot_height_m.p95
     );
-    let p = pool(&eps);
-    let f = &r["flat_figures"];
-    let hind95 = f["hind_foot_height_m"]["p95"].as_f64().unwrap();
-    let front95 = f["front_foot_height_m"]["p95"].as_f64().unwrap();
-    assert!(
-        (pct(&p.hind_z, 95.0) - 0.0072).abs() < 0.002,
-        "hind p95 {} (published {hind95})",
-        pct(&p.hind_z, 95.0)
-    );
-    assert!(
-        (pct(&p.front_z, 95.0) - 0.0211).abs() < 0.002,
-        "front p95 {} (published {front95})",
-        pct(&p.front_z, 95.0)
-    );
-    let imu = &f["imu_height_trot_m"];
-    let mean = p.imu_z.iter().sum::<f64>() / p.imu_z.len() as f64;
-    for (got, key) in [
-        (mean, "mean"),
-        (pct(&p.imu_z, 5.0), "p5"),
-        (pct(&p.imu_z, 95.0), "p95"),
+    let want = f.imu_height_trot_m;
+    for (got, want, key) in [
+        (p.imu_height_m.mean, want.mean, "mean"),
+        (p.imu_height_m.p5, want.p5, "p5"),
+        (p.imu_height_m.p95, want.p95, "p95"),
     ] {
-        let want = imu[key].as_f64().unwrap();
         assert!(
             (got - want).abs() < 0.003,
             "IMU trot {key} {got} m vs {want} m"
         );
     }
-    let stand = r["imu_height_stand_m_mean"].as_f64().unwrap();
-    let got = eps.iter().map(|e| e.imu_stand_m).sum::<f64>() / eps.len() as f64;
     assert!(
-        (got - stand).abs() < 0.003,
-        "IMU standing {got} m vs {stand} m"
+        (s.imu_stand_mean_m - r.imu_height_stand_m_mean).abs() < 0.003,
+        "IMU standing {} m vs {} m",
+        s.imu_stand_mean_m,
+        r.imu_height_stand_m_mean
     );
 }
 
 #[test]
 fn planks_and_stairs_stop_the_trot_standing() {
     for terrain in ["planks", "stairs"] {
-        let eps = episodes(terrain, 0..CI_STARTS, 200);
-        eprintln!("{}", describe(terrain, &eps));
-        assert!(
-            eps.iter().all(|e| e.status == "stuck"),
-            "{}",
-            describe(terrain, &eps)
-        );
+        let (_, s) = episodes(terrain, CI_STARTS);
+        assert_eq!(s.stuck, s.starts, "{}", s.describe());
     }
 }
 
-/// Uphill is climbed. On the logs Rapier departs from the authors' model (from 10 starts it
-/// passes 5, and the stuck ones stop at 0.78 m and beyond: `models/reference/faithful-rapier.txt`,
-/// the crate's README for the measured cause); what holds is that no start falls and every start
-/// gets at least as far as the authors' nearest (0.47 m).
+/// Uphill is climbed. On the logs Rapier departs from the authors' model: from 10 starts it passes
+/// 5 and the stuck ones stop from 0.78 m on (`models/reference/faithful-rapier.txt`; the cause,
+/// measured, is the contact softness mapping: the crate's README); what holds is that no start
+/// falls and every start gets at least as far as the authors' nearest (0.47 m).
 #[test]
 fn uphill_is_climbed_and_logs_are_not_fallen() {
-    let eps = episodes("uphill", 0..CI_STARTS, 200);
-    eprintln!("{}", describe("uphill", &eps));
-    assert!(
-        eps.iter().all(|e| e.status == "passed"),
-        "{}",
-        describe("uphill", &eps)
-    );
-    let eps = episodes("logs", 0..CI_STARTS, 200);
-    eprintln!("{}", describe("logs", &eps));
+    let (_, s) = episodes("uphill", CI_STARTS);
+    assert_eq!(s.passed, s.starts, "{}", s.describe());
+    let (eps, s) = episodes("logs", CI_STARTS);
     for e in &eps {
-        assert_ne!(e.status, "fallen", "{}", describe("logs", &eps));
-        assert!(e.distance_m >= 0.47, "{}", describe("logs", &eps));
+        assert_ne!(e.status, OpenLoopStatus::Fallen, "{}", s.describe());
+        assert!(e.distance_m >= 0.47, "{}", s.describe());
     }
 }
