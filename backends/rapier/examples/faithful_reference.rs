@@ -6,7 +6,8 @@
 //!
 //! `STARTS=N` runs N starts; `TERRAINS=flat,planks` a subset. For measurements, `SUBSTEPS=N` and
 //! `PGS=N` change the solver's substeps and PGS sweeps, `CONTACT=dynamic` (or `settings`) the
-//! mapping of the contact softness ([`rat_rapier::FaithfulContact`]).
+//! mapping of the contact softness ([`rat_rapier::FaithfulContact`]), `PASSIVE_ARMATURE=0` drops
+//! the knees' and ankles' armature from the spec.
 use rat_core::env::Env;
 use rat_eval::open_loop::{
     AUTHORS_OFFSET_M, OpenLoopSummary, Twin, open_loop_episode, reference_scene,
@@ -50,7 +51,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         AUTHORS_OFFSET_M
     );
     for t in terrains.split(',') {
-        let scene = reference_scene(Twin::Faithful, t)?;
+        let mut scene = reference_scene(Twin::Faithful, t)?;
+        if std::env::var("PASSIVE_ARMATURE").as_deref() == Ok("0") {
+            let mut robot = scene.robot().clone();
+            if let Some(f) = robot.faithful.as_mut() {
+                for leg in [&mut f.front, &mut f.hind] {
+                    leg.knee.armature_kgm2 = 0.0;
+                    leg.ankle.armature_kgm2 = 0.0;
+                }
+            }
+            scene = scene.with_robot(robot)?;
+        }
         let model = Arc::new(RapierModel::new(&scene, s)?);
         let eps = (0..starts)
             .map(|seed| {
