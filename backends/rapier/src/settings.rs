@@ -84,7 +84,9 @@ pub struct RapierSettings {
     /// `5 cm x length_unit`. Off, so that the contact sensors are exact at every step.
     pub contact_recycling: bool,
     /// Natural frequency of the contact constraints with the terrain (Hz), Rapier's
-    /// `static_contact_softness`.
+    /// `static_contact_softness`. The faithful twin's own softness replaces it and
+    /// [`contact_damping_ratio`](Self::contact_damping_ratio) unless
+    /// [`faithful_contact`](Self::faithful_contact) is [`FaithfulContact::Settings`].
     pub contact_natural_frequency_hz: f64,
     /// Damping ratio of the contact constraints with the terrain.
     pub contact_damping_ratio: f64,
