@@ -49,6 +49,24 @@ impl Default for DivergenceLimits {
     }
 }
 
+/// How the faithful twin's MuJoCo contact softness ([`FaithfulDynamics`]) becomes Rapier's contact
+/// natural frequency and damping ratio (see [`contact_softness`](crate::contact_softness)).
+///
+/// [`FaithfulDynamics`]: rat_core::model::FaithfulDynamics
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FaithfulContact {
+    /// MuJoCo's stiffness in statics, `omega = sqrt(k d / (1 - d))`, critically damped: the same
+    /// sink at rest as MuJoCo, as the tendon penalty (the default).
+    #[default]
+    StaticStiffness,
+    /// MuJoCo's contact dynamics, `omega = sqrt(d k)`, damping ratio `sqrt(d) zeta`: the same
+    /// response time, a sink `1 / (1 - d)` times deeper at rest (measurements only).
+    DynamicFrequency,
+    /// Ignore the twin's softness and use [`RapierSettings::contact_natural_frequency_hz`] and
+    /// [`RapierSettings::contact_damping_ratio`] (measurements only).
+    Settings,
+}
+
 /// Rapier solver settings used by [`RapierBackend`](crate::RapierBackend).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RapierSettings {
@@ -66,7 +84,9 @@ pub struct RapierSettings {
     /// `5 cm x length_unit`. Off, so that the contact sensors are exact at every step.
     pub contact_recycling: bool,
     /// Natural frequency of the contact constraints with the terrain (Hz), Rapier's
-    /// `static_contact_softness`.
+    /// `static_contact_softness`. The faithful twin's own softness replaces it and
+    /// [`contact_damping_ratio`](Self::contact_damping_ratio) unless
+    /// [`faithful_contact`](Self::faithful_contact) is [`FaithfulContact::Settings`].
     pub contact_natural_frequency_hz: f64,
     /// Damping ratio of the contact constraints with the terrain.
     pub contact_damping_ratio: f64,
@@ -81,6 +101,8 @@ pub struct RapierSettings {
     pub fixed_trunk: bool,
     /// Divergence thresholds.
     pub divergence: DivergenceLimits,
+    /// The faithful twin's contact softness mapping (unused by the rigid twin).
+    pub faithful_contact: FaithfulContact,
 }
 
 impl Default for RapierSettings {
@@ -100,6 +122,7 @@ impl Default for RapierSettings {
             servo_law: ServoLaw::MujocoImplicitFast,
             fixed_trunk: false,
             divergence: DivergenceLimits::default(),
+            faithful_contact: FaithfulContact::StaticStiffness,
         }
     }
 }
