@@ -125,6 +125,7 @@ mod backend;
 pub mod canonical;
 mod client;
 mod engine;
+pub mod faithful;
 pub mod friction;
 mod model;
 pub mod python;

@@ -1,9 +1,10 @@
 //! [`PyBulletModel`]: what compiling a scene for Bullet produces, before any pybullet call.
 
 use crate::backend::PyBulletOptions;
+use crate::faithful::FaithfulParts;
 use crate::friction::{self, BulletFriction};
 use crate::python::BACKEND;
-use crate::servo::JointServo;
+use crate::servo::{JointServo, ServoMode};
 use crate::urdf;
 use rat_core::error::BackendError;
 use rat_core::leg::{Leg, NUM_JOINTS};
@@ -51,6 +52,8 @@ pub enum RobotLink {
     Joint(usize),
     /// The fixed foot link of a leg (index `Leg::index`).
     Foot(usize),
+    /// The child link of passive joint `k` (index into `RobotModel::passive_joints`).
+    Passive(usize),
 }
 
 /// A scene compiled for Bullet: the URDF text of the robot, the terrain as primitives, the
@@ -84,6 +87,9 @@ pub struct PyBulletModel {
     pub trunk_mass_kg: f64,
     /// IMU site in the trunk frame (m).
     pub imu_position_m: [f64; 3],
+    /// The faithful twin's passive joints, tendons and contact softness ([`crate::faithful`]);
+    /// `None` for the rigid twin.
+    pub faithful: Option<FaithfulParts>,
 }
 
 fn build_err(message: String) -> BackendError {
@@ -98,7 +104,9 @@ impl PyBulletModel {
     ///
     /// # Errors
     /// [`BackendError::Invalid`] for an option out of its range; [`BackendError::Unsupported`] for
-    /// the faithful twin (not ported to PyBullet yet); [`BackendError::Build`] when the
+    /// the faithful twin with [`ServoMode::ImplicitPd`] (Bullet's motor cannot carry the tendon's
+    /// torque on the reel) or a passive joint about another axis than `+y`;
+    /// [`BackendError::Build`] when the
     /// terrain's frictions cannot be combined by Bullet as the spec's rule says, or the robot is
     /// not a tree the URDF can express.
     pub fn compile(
@@ -107,7 +115,13 @@ impl PyBulletModel {
     ) -> Result<PyBulletModel, BackendError> {
         options.validate()?;
         let model = scene.model();
-        rat_core::model::ensure_rigid(model, crate::python::BACKEND)?;
+        let faithful = crate::faithful::compile(model)?;
+        if faithful.is_some() && options.servo == ServoMode::ImplicitPd {
+            return Err(BackendError::Unsupported {
+                backend: BACKEND.into(),
+                part: "servo mode implicit_pd with the faithful twin (Bullet's position motor cannot carry the tendon's torque on the reel servo; use emulated or explicit_torque)".into(),
+            });
+        }
         // Friction classes: robot links (body, foot), terrain bodies (ground, obstacles).
         let mut robot_classes: Vec<Friction> = vec![];
         let class_of = |f: Friction, v: &mut Vec<Friction>| -> usize {
@@ -174,9 +188,14 @@ impl PyBulletModel {
             .collect();
         let mut link_frictions = vec![];
         for (b, class) in body_class.iter().enumerate() {
-            let link = match b {
-                0 => RobotLink::Base,
-                _ => RobotLink::Joint(model.bodies[b].joint.unwrap_or(0)),
+            let body = &model.bodies[b];
+            let link = match (b, body.joint, body.passive_joint) {
+                (0, _, _) => RobotLink::Base,
+                (_, Some(j), _) => RobotLink::Joint(j),
+                (_, None, Some(p)) => RobotLink::Passive(p),
+                (_, None, None) => {
+                    return Err(build_err(format!("body {} has no joint", body.name)));
+                }
             };
             if let Some(k) = class {
                 link_frictions.push((link, plan.robot[*k]));
@@ -199,7 +218,7 @@ impl PyBulletModel {
         }
         let mut foot_joints: [String; 4] = Default::default();
         for leg in Leg::ALL {
-            foot_joints[leg.index()] = format!("{}_fixed", urdf::foot_link_name(leg));
+            foot_joints[leg.index()] = format!("{}_fixed", urdf::foot_link_name(model, leg));
         }
         Ok(PyBulletModel {
             options,
@@ -214,6 +233,7 @@ impl PyBulletModel {
             servos: std::array::from_fn(|j| servos[j]),
             trunk_mass_kg: model.bodies[0].mass_kg,
             imu_position_m: model.imu_position.into(),
+            faithful,
         })
     }
 }

@@ -139,6 +139,33 @@ impl JointServo {
         }
     }
 
+    /// [`emulate`](Self::emulate) with an `external` joint torque (N m) acting on the isolated
+    /// joint besides the servo (the faithful twin's tendon on its reel servo): it enters the
+    /// step explicitly, `qdot' = (I qdot + dt (tau_c + external)) / (I + dt c_eff)`; the torque
+    /// limit bounds the actuator alone.
+    pub fn emulate_with(
+        &self,
+        target: f64,
+        q: f64,
+        qdot: f64,
+        dt: f64,
+        external: f64,
+    ) -> ServoCommand {
+        let i = self.inertia();
+        let e = target - q;
+        let raw = self.kp * e - self.kd * qdot;
+        let clamped = raw.clamp(-self.torque_limit, self.torque_limit);
+        let velocity = if clamped == raw {
+            (i * qdot + dt * (self.kp * e + external)) / (i + dt * (self.kd + self.damping))
+        } else {
+            (i * qdot + dt * (clamped + external)) / (i + dt * self.damping)
+        };
+        ServoCommand {
+            velocity,
+            torque: clamped,
+        }
+    }
+
     /// Bullet `POSITION_CONTROL` gains `(positionGain, velocityGain)` of the implicit PD with
     /// inertia `I` over `dt` (see [`ServoMode::ImplicitPd`]).
     pub fn implicit_gains(&self, dt: f64) -> (f64, f64) {

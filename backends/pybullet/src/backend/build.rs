@@ -4,6 +4,7 @@
 use super::{Dynamic, NEXT_UID, PyBulletBackend, PyBulletOptions, quat_from_pb};
 use crate::backend::ConstraintSolver;
 use crate::client::{Client, engine_err, kwargs};
+use crate::faithful::MAX_PASSIVE;
 use crate::friction::BulletFriction;
 use crate::model::{PyBulletModel, RobotLink, TerrainPrimitive};
 use crate::python::BACKEND;
@@ -126,6 +127,14 @@ impl PyBulletBackend {
         for (link, name) in foot_links.iter_mut().zip(&m.foot_joints) {
             *link = index(name)?;
         }
+        let passive_ids = match &m.faithful {
+            Some(f) => f
+                .passive
+                .iter()
+                .map(|p| index(&p.name))
+                .collect::<Result<Vec<i32>, _>>()?,
+            None => vec![],
+        };
         // No base damping (MuJoCo has none), no joint damping (in the servo law), no speed cap.
         client.call_kw(
             py,
@@ -138,6 +147,9 @@ impl PyBulletBackend {
                 RobotLink::Base => -1,
                 RobotLink::Joint(j) => joint_ids[j],
                 RobotLink::Foot(leg) => foot_links[leg],
+                RobotLink::Passive(k) => *passive_ids
+                    .get(k)
+                    .ok_or_else(|| build_err(format!("no passive joint {k}")))?,
             };
             set_friction(robot, link, f)?;
         }
@@ -149,7 +161,11 @@ impl PyBulletBackend {
                 &kwargs!(py; "jointDamping" => 0.0, "maxJointVelocity" => 1000.0)?,
             )?;
         }
-        if let Some(cc) = options.contact_compliance {
+        let faithful = super::faithful::configure(py, &client, robot, m, &passive_ids, &joint_ids)?;
+        let compliance = options
+            .contact_compliance
+            .or(m.faithful.as_ref().and_then(|f| f.contact));
+        if let Some(cc) = compliance {
             for link in -1..n {
                 client.call_kw(
                     py,
@@ -243,6 +259,7 @@ impl PyBulletBackend {
             joint_ids,
             joints: joints.unbind(),
             foot_links,
+            faithful,
             implicit_gains: implicit_gains.unbind(),
             forces: forces.unbind(),
             zeros: zeros.unbind(),
@@ -256,6 +273,9 @@ impl PyBulletBackend {
                 steps: 0,
                 targets: [0.0; NUM_JOINTS],
                 joints: [[0.0; 3]; NUM_JOINTS],
+                passive: [[0.0; 3]; MAX_PASSIVE],
+                passive_torque: [0.0; MAX_PASSIVE],
+                tendon_reel_nm: [0.0; NUM_JOINTS],
                 previous_qdot: [0.0; NUM_JOINTS],
                 actuator: [0.0; NUM_JOINTS],
                 frame: SensorFrame::default(),

@@ -7,6 +7,7 @@
 //! - `physics.rs`: the `PhysicsBackend` implementation.
 
 mod build;
+mod faithful;
 mod options;
 mod physics;
 mod step;
@@ -15,6 +16,7 @@ pub(crate) use build::configure_engine;
 pub use options::{ConstraintSolver, ContactCompliance, PyBulletOptions};
 
 use crate::client::{Client, engine_err};
+use crate::faithful::MAX_PASSIVE;
 use crate::model::PyBulletModel;
 use crate::python;
 use crate::servo::JointServo;
@@ -45,6 +47,12 @@ struct Dynamic {
     targets: [f64; NUM_JOINTS],
     /// `(q, qdot, applied motor torque)` per joint, as read after the last step.
     joints: [[f64; 3]; NUM_JOINTS],
+    /// `(q, qdot, applied torque)` per passive joint (the first `n` of the faithful twin's).
+    passive: [[f64; 3]; MAX_PASSIVE],
+    /// Torques applied on the passive joints for the last step (N m).
+    passive_torque: [f64; MAX_PASSIVE],
+    /// The tendons' torques on the servo joints for the last step (N m; zero but on reels).
+    tendon_reel_nm: [f64; NUM_JOINTS],
     /// Joint velocities before the last step, for the armature torque.
     previous_qdot: [f64; NUM_JOINTS],
     /// Servo actuator torques of the last step (N m).
@@ -96,6 +104,8 @@ pub struct PyBulletBackend {
     joint_ids: [i32; NUM_JOINTS],
     joints: Py<PyTuple>,
     foot_links: [i32; 4],
+    /// The faithful twin's joints in pybullet (`None` for the rigid twin).
+    faithful: Option<faithful::Handles>,
     implicit_gains: Py<PyTuple>,
     forces: Py<PyTuple>,
     zeros: Py<PyTuple>,

@@ -72,6 +72,7 @@ impl PhysicsBackend for PyBulletBackend {
                     .call1((self.robot, link, *q, 0.0, c.cid))
                     .map_err(&err)?;
             }
+            self.reset_passive(py).map_err(&err)?;
             self.st.steps = 0;
             self.st.holding = false;
             self.st.targets = initial.joint_targets;
@@ -106,14 +107,29 @@ impl PhysicsBackend for PyBulletBackend {
             self.read_state(py, true)
                 .map_err(engine_err("reading the state"))
         })?;
-        self.check_divergence()
+        self.check_divergence()?;
+        self.check_passive()
     }
 
     /// Bare `stepSimulation` through pyo3, nothing read back. The servos cannot run their Rust
     /// law between bare steps, so the first raw step after new targets (or any other call) sends
-    /// one [`ServoMode::ImplicitPd`] command, which Bullet's motors then keep applying.
+    /// one [`ServoMode::ImplicitPd`] command, which Bullet's motors then keep applying. The
+    /// faithful twin's springs and tendons need their torques every step: there a raw step reads
+    /// the joint states (not the base or the contacts) and sends the full command.
     fn raw_step(&mut self) -> Result<(), BackendError> {
         check_finite("joint targets", &self.st.targets)?;
+        if self.faithful.is_some() {
+            Python::attach(|py| -> PyResult<()> {
+                self.read_joints(py)?;
+                self.command(py, self.model.options.servo)?;
+                self.client.fns.step.bind(py).call1((self.client.cid,))?;
+                Ok(())
+            })
+            .map_err(engine_err("stepSimulation"))?;
+            self.st.steps += 1;
+            self.st.fresh = false;
+            return Ok(());
+        }
         Python::attach(|py| -> PyResult<()> {
             if !self.st.holding {
                 self.command(py, ServoMode::ImplicitPd)?;

@@ -18,6 +18,8 @@ use rat_core::nalgebra::{Isometry3, Translation3, Vector3};
 impl PyBulletBackend {
     /// Sends the servo command of `mode` for the coming step.
     pub(super) fn command(&mut self, py: Python<'_>, mode: ServoMode) -> PyResult<()> {
+        self.faithful_forces();
+        let faithful = self.model.faithful.is_some();
         let c = &self.client;
         let joints = self.joints.bind(py);
         let st = &mut self.st;
@@ -29,7 +31,12 @@ impl PyBulletBackend {
                 let mut q = [0.0; NUM_JOINTS];
                 for j in 0..NUM_JOINTS {
                     let [qj, vj, _] = st.joints[j];
-                    let cmd = self.model.servos[j].emulate(st.targets[j], qj, vj, self.dt);
+                    let servo = &self.model.servos[j];
+                    let cmd = if faithful {
+                        servo.emulate_with(st.targets[j], qj, vj, self.dt, st.tendon_reel_nm[j])
+                    } else {
+                        servo.emulate(st.targets[j], qj, vj, self.dt)
+                    };
                     v[j] = cmd.velocity;
                     q[j] = qj;
                     st.actuator[j] = cmd.torque;
@@ -68,7 +75,7 @@ impl PyBulletBackend {
                     let [qj, vj, _] = st.joints[j];
                     let (applied, actuator) =
                         self.model.servos[j].explicit_torque(st.targets[j], qj, vj);
-                    *t = applied;
+                    *t = applied + st.tendon_reel_nm[j];
                     st.actuator[j] = actuator;
                 }
                 let t = PyTuple::new(py, tau)?;
@@ -85,13 +92,13 @@ impl PyBulletBackend {
                 ))?;
             }
         }
-        Ok(())
+        self.command_passive(py)
     }
 
     /// Reads joints, base and contacts into the cached frame.
     pub(super) fn read_state(&mut self, py: Python<'_>, after_step: bool) -> PyResult<()> {
+        self.read_joints(py)?;
         let c = &self.client;
-        c.joint_states(py, self.robot, self.joints.bind(py), &mut self.st.joints)?;
         let pose = c.fns.get_base_pose.bind(py).call1((self.robot, c.cid))?;
         let pose = pose.cast::<PyTuple>()?;
         let com_world = Vector3::from(vec3(&*pose.get_borrowed_item(0)?)?);
@@ -134,7 +141,8 @@ impl PyBulletBackend {
                         let armature = self.model.servos[j].armature
                             * (st.joints[j][1] - st.previous_qdot[j])
                             / self.dt;
-                        st.actuator[j] = st.joints[j][2] + armature;
+                        // The reel's tendon torque is in the emulation, not in Bullet's motor.
+                        st.actuator[j] = st.joints[j][2] + armature - st.tendon_reel_nm[j];
                     }
                 }
             }
@@ -206,7 +214,7 @@ impl PyBulletBackend {
         model: &RobotModel,
         out: &mut Vec<Isometry3<f64>>,
     ) -> Result<(), BackendError> {
-        let err = engine_err("getLinkState");
+        let err = engine_err("getLinkStates");
         Python::attach(|py| -> Result<(), BackendError> {
             self.ensure_fresh(py)?;
             out.clear();
@@ -216,26 +224,37 @@ impl PyBulletBackend {
                 Translation3::from(trunk),
                 frame.orientation,
             ));
-            let kw = crate::client::kwargs!(py; "computeForwardKinematics" => 1)?;
+            let mut links = Vec::with_capacity(model.bodies.len());
             for b in 1..model.bodies.len() {
-                let j = model
-                    .joints
-                    .iter()
-                    .position(|jm| jm.child == b)
-                    .ok_or_else(|| BackendError::Engine {
-                        backend: BACKEND.into(),
-                        message: format!(
-                            "body {} has no joint to its parent",
-                            model.bodies[b].name
-                        ),
-                    })?;
-                let state = self.client.call_kw(
-                    py,
-                    "getLinkState",
-                    (self.robot, self.joint_ids[j]),
-                    &kw,
-                )?;
-                let state = state.cast::<PyTuple>().map_err(|e| err(e.into()))?;
+                let servo = model.joints.iter().position(|jm| jm.child == b);
+                let passive = model.passive_joints.iter().position(|p| p.child == b);
+                let link = match (servo, passive) {
+                    (Some(j), _) => Some(self.joint_ids[j]),
+                    (None, Some(p)) => self.passive_indices().get(p).copied(),
+                    (None, None) => None,
+                }
+                .ok_or_else(|| BackendError::Engine {
+                    backend: BACKEND.into(),
+                    message: format!(
+                        "body {} has no joint to its parent in this simulation",
+                        model.bodies[b].name
+                    ),
+                })?;
+                links.push(link);
+            }
+            if links.is_empty() {
+                return Ok(());
+            }
+            // One call for every link (pybullet's getLinkStates).
+            let kw = crate::client::kwargs!(py; "computeForwardKinematics" => 1)?;
+            let states = self
+                .client
+                .call_kw(py, "getLinkStates", (self.robot, links), &kw)?;
+            for state in states.try_iter().map_err(&err)? {
+                let state = state
+                    .map_err(&err)?
+                    .cast_into::<PyTuple>()
+                    .map_err(|e| err(e.into()))?;
                 let pos = state
                     .get_borrowed_item(4)
                     .and_then(|v| vec3(&v))

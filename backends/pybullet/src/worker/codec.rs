@@ -190,6 +190,7 @@ impl Out {
                 RobotLink::Base => (0, 0),
                 RobotLink::Joint(j) => (1, j),
                 RobotLink::Foot(leg) => (2, leg),
+                RobotLink::Passive(k) => (3, k),
             };
             self.u8(kind);
             self.u32(index as u32);
@@ -210,6 +211,7 @@ impl Out {
         }
         self.f64(m.trunk_mass_kg);
         self.f64s(&m.imu_position_m);
+        self.faithful(m.faithful.as_ref());
     }
 }
 
@@ -409,6 +411,7 @@ impl In<'_> {
                 0 => RobotLink::Base,
                 1 if index < NUM_JOINTS => RobotLink::Joint(index),
                 2 if index < 4 => RobotLink::Foot(index),
+                3 if index < crate::faithful::MAX_PASSIVE => RobotLink::Passive(index),
                 _ => return Err(format!("bad robot link {kind}/{index}")),
             };
             link_frictions.push((link, self.friction()?));
@@ -453,6 +456,7 @@ impl In<'_> {
             servos,
             trunk_mass_kg: self.f64()?,
             imu_position_m: self.f64s::<3>()?,
+            faithful: self.faithful()?,
         })
     }
 }
@@ -574,8 +578,11 @@ mod tests {
     fn compiled_models_round_trip_bit_for_bit() {
         use crate::backend::ContactCompliance;
         use rat_core::scene::CompiledScene;
-        for terrain in ["flat", "logs", "stairs"] {
-            let scene = CompiledScene::shipped(terrain).unwrap();
+        let scenes = ["flat", "logs", "stairs"]
+            .map(|t| CompiledScene::shipped(t).unwrap())
+            .into_iter()
+            .chain(["flat", "planks"].map(|t| CompiledScene::faithful(t).unwrap()));
+        for scene in scenes {
             let options = PyBulletOptions {
                 contact_compliance: Some(ContactCompliance {
                     stiffness_n_per_m: 300.0,

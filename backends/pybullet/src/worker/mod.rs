@@ -40,6 +40,7 @@
 
 mod client;
 mod codec;
+mod codec_faithful;
 mod server;
 
 pub use client::{PyBulletWorker, PyBulletWorkerSnapshot};
