@@ -16,6 +16,11 @@
 //!   `1 / (a_m2^2 / I_reel + a_knee^2 / I_knee)` at the current moment arms), applied as joint
 //!   torques `-f dL/dm2` on the reel servo (inside its servo law, see [`crate::servo`]) and
 //!   `-f dL/dtheta` on the knee.
+//! - **Reactions on the emulated servos**: a passive joint's torque reacts on its parent body; when
+//!   that body is driven by an emulated servo (the knee on the hip servo m1), the servo's Rust step
+//!   carries the reaction with its armature, and Bullet's motor may exert the torque limit plus
+//!   that reaction (otherwise the gram-scale thigh, held only up to the torque limit, would be spun
+//!   by the knee's torque: measured as a divergence at 0.4 s of the conformance trot).
 //! - **Contact softness**: MuJoCo's `solref`/`solimp` become Bullet's `contactStiffness` and
 //!   `contactDamping` on every robot link ([`contact_compliance`]).
 
@@ -48,6 +53,9 @@ pub struct PassiveJoint {
     pub start_rad: f64,
     /// Limits (rad).
     pub range_rad: (f64, f64),
+    /// The servo joint of the parent body (crate-wide index), if it has one: its emulated servo
+    /// carries this joint's torque as a reaction ([`crate::servo`]).
+    pub parent_servo: Option<usize>,
 }
 
 impl PassiveJoint {
@@ -198,6 +206,7 @@ pub fn compile(model: &RobotModel) -> Result<Option<FaithfulParts>, BackendError
             link_inertia,
             start_rad: p.start_rad,
             range_rad: p.range_rad,
+            parent_servo: model.bodies.get(p.parent).and_then(|b| b.joint),
         });
     }
     let mut tendons = Vec::with_capacity(model.tendons.len());

@@ -276,6 +276,7 @@ impl PyBulletBackend {
                 passive: [[0.0; 3]; MAX_PASSIVE],
                 passive_torque: [0.0; MAX_PASSIVE],
                 tendon_reel_nm: [0.0; NUM_JOINTS],
+                reaction_nm: [0.0; NUM_JOINTS],
                 previous_qdot: [0.0; NUM_JOINTS],
                 actuator: [0.0; NUM_JOINTS],
                 frame: SensorFrame::default(),

@@ -104,9 +104,13 @@ impl PyBulletBackend {
             st.tendon_reel_nm[t.reel_joint] += force.reel_nm;
             knee[t.knee] += force.knee_nm;
         }
+        st.reaction_nm = [0.0; NUM_JOINTS];
         for (k, p) in f.passive.iter().enumerate() {
             let [q, qdot, _] = st.passive[k];
             st.passive_torque[k] = p.torque_nm(q, qdot, knee[k], self.dt);
+            if let Some(j) = p.parent_servo {
+                st.reaction_nm[j] -= st.passive_torque[k];
+            }
         }
     }
 

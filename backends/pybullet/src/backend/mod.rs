@@ -53,6 +53,8 @@ struct Dynamic {
     passive_torque: [f64; MAX_PASSIVE],
     /// The tendons' torques on the servo joints for the last step (N m; zero but on reels).
     tendon_reel_nm: [f64; NUM_JOINTS],
+    /// Reactions of the passive joints' torques on the servo joints of their parents (N m).
+    reaction_nm: [f64; NUM_JOINTS],
     /// Joint velocities before the last step, for the armature torque.
     previous_qdot: [f64; NUM_JOINTS],
     /// Servo actuator torques of the last step (N m).

@@ -29,11 +29,14 @@ impl PyBulletBackend {
             ServoMode::Emulated => {
                 let mut v = [0.0; NUM_JOINTS];
                 let mut q = [0.0; NUM_JOINTS];
+                let mut force = [0.0; NUM_JOINTS];
                 for j in 0..NUM_JOINTS {
                     let [qj, vj, _] = st.joints[j];
                     let servo = &self.model.servos[j];
                     let cmd = if faithful {
-                        servo.emulate_with(st.targets[j], qj, vj, self.dt, st.tendon_reel_nm[j])
+                        let external = st.tendon_reel_nm[j] + st.reaction_nm[j];
+                        force[j] = servo.torque_limit + st.reaction_nm[j].abs();
+                        servo.emulate_with(st.targets[j], qj, vj, self.dt, external)
                     } else {
                         servo.emulate(st.targets[j], qj, vj, self.dt)
                     };
@@ -41,6 +44,11 @@ impl PyBulletBackend {
                     q[j] = qj;
                     st.actuator[j] = cmd.torque;
                 }
+                let forces = if faithful {
+                    PyTuple::new(py, force)?
+                } else {
+                    self.forces.bind(py).clone()
+                };
                 let zeros = self.zeros.bind(py);
                 let ones = PyTuple::new(py, [1.0f64; NUM_JOINTS])?;
                 c.fns.set_joint_motor_control_array.bind(py).call1((
@@ -49,7 +57,7 @@ impl PyBulletBackend {
                     c.c.position_control,
                     PyTuple::new(py, q)?,
                     PyTuple::new(py, v)?,
-                    self.forces.bind(py),
+                    forces,
                     zeros,
                     ones,
                     c.cid,

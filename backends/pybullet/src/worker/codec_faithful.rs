@@ -28,6 +28,7 @@ impl Out {
                 p.range_rad.0,
                 p.range_rad.1,
             ]);
+            self.u32(p.parent_servo.map_or(u32::MAX, |j| j as u32));
         }
         self.u32(f.tendons.len() as u32);
         for t in &f.tendons {
@@ -83,7 +84,13 @@ impl In<'_> {
                 lo,
                 hi,
             ] = self.f64s::<8>()?;
+            let parent_servo = match self.u32()? {
+                u32::MAX => None,
+                j if (j as usize) < NUM_JOINTS => Some(j as usize),
+                j => return Err(format!("passive joint {name}: parent servo {j}")),
+            };
             passive.push(PassiveJoint {
+                parent_servo,
                 name,
                 stiffness,
                 rest_rad,
