@@ -110,6 +110,23 @@
 //! same settings, but the solver's fallback iterations move the figures
 //! (`examples/terrain-sweep.rs --iterations N`).
 //!
+//! # The faithful twin
+//! The faithful twin (`models/robot/rat-faithful.toml`) compiles to the same URDF layout plus one
+//! revolute joint per passive knee and ankle (about `+y`, the model's range), cylinders for the
+//! reels, and a foot-contact link named `<leg>_foot_contact` (the foot body is `<leg>_foot`).
+//! What MuJoCo has natively and Bullet lacks is emulated between steps ([`faithful`]): joint
+//! springs (torque control, damping implicit for the isolated joint as MuJoCo's Euler step),
+//! armature (added to the passive links' inertia; the servos' is in their emulated law), the
+//! tendons (closed form plus [`rat_core::tendon::LimitPenalty`] torques on reel and knee), and the
+//! contact softness (`contactStiffness`/`contactDamping`, equal in statics). `impratio`, the
+//! elliptic cone, `noslip_iterations`, `solimp`'s depth-dependent impedance and the soft joint
+//! limits (Bullet's limits are hard) have no Bullet equivalent. [`ServoMode::ImplicitPd`] cannot
+//! carry the tendon on the reel and is refused for it; a raw step of the faithful twin reads the
+//! joint states and sends the full command (the springs need their torques every step). The
+//! open-loop figures against MuJoCo and the authors' model are in
+//! `models/reference/faithful-pybullet.txt` (`examples/faithful_reference.rs`), the step cost in
+//! `examples/faithful_step_cost.rs`.
+//!
 //! # Step cost
 //! `rat-bench bench-step --backend pybullet --terrain flat --json` (thread CPU time): raw
 //! `stepSimulation` 13.2k steps/s, env steps 9.0k steps/s, `overhead_ratio` 1.46. The raw step
