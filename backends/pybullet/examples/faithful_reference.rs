@@ -4,6 +4,8 @@
 //!
 //!     cargo run --release -p rat-pybullet --example faithful_reference > models/reference/faithful-pybullet.txt
 //!
+//! (Per-start outcomes go to stderr.)
+//!
 //! `STARTS=N` runs N starts; `TERRAINS=flat,planks` a subset.
 use rat_core::env::Env;
 use rat_eval::open_loop::{

@@ -127,6 +127,19 @@
 //! `models/reference/faithful-pybullet.txt` (`examples/faithful_reference.rs`), the step cost in
 //! `examples/faithful_step_cost.rs`.
 //!
+//! Measured (10 noisy starts, against MuJoCo / the authors): flat 3.146 m at 0.167 m/s (2.939 m /
+//! 2.951 m, 0.157 m/s), foot p95 front 20.93 / hind 7.09 mm (21.37 / 7.52, 21.18 / 7.33), IMU
+//! trot mean 63.77 mm (64.33, 64.27), stairs stuck 10 of 10: the authors' pattern. It departs on
+//! planks (stuck 8, fallen 2; MuJoCo 10 stuck), uphill (7 climbed, 3 fallen; MuJoCo 10) and logs
+//! (4 passed, 6 stuck at 1.23-2.25 m; authors 0.48-1.10 m). The falls come with more roll (planks
+//! p5/p95 -16.8/17.1 deg against MuJoCo's -10.9/9.3); Bullet's rigid contact instead of the mapped
+//! softness changes which starts fall, not how many (planks 9 stuck, 1 fallen), nor the logs
+//! (3 of 5 passed), which the rigid twin on PyBullet passes as well. The emulated servos carry the
+//! passive knees' torques as reactions: without that the gram-scale thigh, held by Bullet's motor
+//! only up to the 0.4 N m torque limit, was spun by the knee (the conformance trot diverged at
+//! 0.4 s). Step cost on flat, standing: 1.19 ms against the rigid twin's 0.86 ms (1.38x), of which
+//! the faithful layer's extra pybullet calls are 15 us; the rest is Bullet's larger multibody.
+//!
 //! # Step cost
 //! `rat-bench bench-step --backend pybullet --terrain flat --json` (thread CPU time): raw
 //! `stepSimulation` 13.2k steps/s, env steps 9.0k steps/s, `overhead_ratio` 1.46. The raw step
