@@ -15,12 +15,13 @@ use rat_core::env::{Env, StepResult};
 use std::sync::Mutex;
 
 /// The seed of the next episode after one seeded with `seed` (SplitMix64's output function), for
-/// resets without a seed: a fixed sequence from the first seed, so runs repeat.
+/// resets without a seed: a fixed sequence from the first seed, so runs repeat. The top bit is
+/// cleared, so seeds fit numpy's int64 (Gymnasium's vector infos).
 pub fn next_seed(seed: u64) -> u64 {
     let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    (z ^ (z >> 31)) >> 1
 }
 
 /// Builds the env of `args` with the engines of `registry`.
