@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
 # Creates the project's Python venv (.venv) with the engines' wheels and links MuJoCo's library into
-# native/mujoco/ where the build finds it. Idempotent: a second run only checks.
+# native/mujoco/ where the build finds it; then installs the Python package's pinned dependencies
+# (bindings/python/requirements.txt: gymnasium, pytest, maturin, Ray) and builds and installs the
+# package `rat_locomotion` itself (scripts/python-package.sh; RAT_SKIP_PYTHON_PACKAGE=1 skips the
+# build; RAT_PYTHON_SB3=1 adds Stable-Baselines3 and torch, bindings/python/requirements-sb3.txt).
+# Idempotent: a second run only checks (stamps of the requirement files and of the sources).
 #
 #   scripts/setup-venv.sh            # uses /usr/bin/python3 (CPython 3.11 with a shared libpython)
 #   RAT_PYTHON=/path/python3.10 scripts/setup-venv.sh
@@ -47,4 +51,25 @@ finally:
 import mujoco
 assert mujoco.__version__ == "3.17.0", mujoco.__version__
 PY
+# The Python package's dependencies: every one pinned, installed without resolving (--no-deps).
+preq="$root/bindings/python/requirements.txt"
+pstamp="$venv/.rat-python-requirements"
+if [ ! -f "$pstamp" ] || ! cmp -s "$preq" "$pstamp"; then
+  t0=$(date +%s)
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --only-binary=:all: --no-deps -r "$preq"
+  cp "$preq" "$pstamp"
+  echo "setup-venv: Python package dependencies installed in $(( $(date +%s) - t0 )) s" >&2
+fi
+# Optional: Stable-Baselines3 and torch (~4.1 GB with torch's CUDA packages; see the file).
+if [ -n "${RAT_PYTHON_SB3:-}" ]; then
+  sreq="$root/bindings/python/requirements-sb3.txt"
+  sstamp="$venv/.rat-python-sb3"
+  if [ ! -f "$sstamp" ] || ! cmp -s "$sreq" "$sstamp"; then
+    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --only-binary=:all: -r "$sreq"
+    cp "$sreq" "$sstamp"
+  fi
+fi
+if [ -z "${RAT_SKIP_PYTHON_PACKAGE:-}" ]; then
+  "$root/scripts/python-package.sh"
+fi
 echo "setup-venv: ready ($venv, MuJoCo library linked into native/mujoco/)" >&2
