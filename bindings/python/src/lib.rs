@@ -20,6 +20,7 @@ pub mod info;
 pub mod library;
 pub mod reference;
 pub mod scene;
+pub mod sweep;
 pub mod vector;
 
 use pyo3::prelude::*;

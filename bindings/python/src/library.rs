@@ -153,58 +153,60 @@ fn evaluate_json(
     })?)
 }
 
+/// The registry and configuration of a transfer report, as `rat-bench transfer` builds them.
+///
+/// # Errors
+/// [`BindingError`] for bad specs, policies or engines, or no policy at all.
+pub fn transfer_config(
+    a: &crate::sweep::TransferArgs,
+) -> Result<(rat_core::engine::Registry, TransferConfig)> {
+    let threads = a.threads.max(1);
+    let registry = rat_eval::registry::builtin_for_threads(threads);
+    let engines = registry.parse_list(&a.engines)?;
+    let specs = report_specs(a.robot.as_deref(), a.env.as_deref(), &a.terrains)?;
+    let mut list = vec![];
+    if !a.no_trot {
+        list.push(PolicySource::trot());
+    }
+    for p in a.policies.clone().unwrap_or_default() {
+        if Path::new(&p).is_dir() {
+            list.extend(discover_policies(Path::new(&p))?);
+        } else {
+            list.extend(expand_policies(&[p])?);
+        }
+    }
+    if list.is_empty() {
+        return Err(BindingError::Argument {
+            field: "policies",
+            value: "none".into(),
+            expected: "at least one policy, or the trot".into(),
+        });
+    }
+    let cfg = TransferConfig {
+        policies: list,
+        engines,
+        specs,
+        episodes: a.episodes,
+        rl_steps: None,
+        threads,
+    };
+    Ok((registry, cfg))
+}
+
 /// The transfer report of `rat-bench transfer`: every policy (the trot unless `no_trot`, then
-/// the policies of the directory `policies`, or the listed files) on every engine and terrain;
-/// writes the CLI's files into `out` and returns the report as JSON text.
+/// the policies of the directories or files in `policies`) on every engine and terrain; writes
+/// the CLI's files into `out` and returns the report as JSON text.
 ///
 /// # Errors
 /// `RatError` for bad specs, policies, engines, or a failed evaluation or write.
 #[pyfunction]
-#[pyo3(signature = (out, engines, terrains, policies=None, episodes=10, threads=1, no_trot=false, robot=None, env=None))]
-#[allow(clippy::too_many_arguments)]
 fn transfer_json(
     py: Python<'_>,
     out: PathBuf,
-    engines: String,
-    terrains: Vec<String>,
-    policies: Option<Vec<String>>,
-    episodes: usize,
-    threads: usize,
-    no_trot: bool,
-    robot: Option<String>,
-    env: Option<String>,
+    args: crate::sweep::TransferArgs,
 ) -> PyResult<String> {
     Ok(py.detach(|| -> Result<String> {
-        let threads = threads.max(1);
-        let registry = rat_eval::registry::builtin_for_threads(threads);
-        let engines = registry.parse_list(&engines)?;
-        let specs = report_specs(robot.as_deref(), env.as_deref(), &terrains)?;
-        let mut list = vec![];
-        if !no_trot {
-            list.push(PolicySource::trot());
-        }
-        for p in policies.unwrap_or_default() {
-            if Path::new(&p).is_dir() {
-                list.extend(discover_policies(Path::new(&p))?);
-            } else {
-                list.extend(expand_policies(&[p])?);
-            }
-        }
-        if list.is_empty() {
-            return Err(BindingError::Argument {
-                field: "policies",
-                value: "none".into(),
-                expected: "at least one policy, or the trot".into(),
-            });
-        }
-        let cfg = TransferConfig {
-            policies: list,
-            engines,
-            specs,
-            episodes,
-            rl_steps: None,
-            threads,
-        };
+        let (registry, cfg) = transfer_config(&args)?;
         let evaluation = transfer::evaluate(&registry, &cfg)?;
         transfer::render::write(&out, &evaluation, &cfg)?;
         Ok(serde_json::to_string(&evaluation.report)?)
@@ -294,5 +296,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate_json, m)?)?;
     m.add_function(wrap_pyfunction!(transfer_json, m)?)?;
     m.add_function(wrap_pyfunction!(train_json, m)?)?;
+    m.add_function(wrap_pyfunction!(crate::sweep::transfer_cell, m)?)?;
+    m.add_function(wrap_pyfunction!(crate::sweep::transfer_cell_valid, m)?)?;
+    m.add_function(wrap_pyfunction!(crate::sweep::transfer_gather, m)?)?;
     Ok(())
 }

@@ -113,10 +113,28 @@ def transfer(
     env: str | None = None,
 ) -> dict[str, Any]:
     """``rat-bench transfer``: writes its report files into ``out`` and returns the report."""
-    return json.loads(
-        _native.transfer_json(
-            os.fspath(out), ",".join(engines), list(terrains),
-            None if policies is None else [os.fspath(p) for p in policies],
-            episodes, threads, no_trot, robot, env,
-        )
-    )
+    args = transfer_args(engines, terrains, policies, episodes, threads, no_trot, robot, env)
+    return json.loads(_native.transfer_json(os.fspath(out), args))
+
+
+def transfer_args(
+    engines: Sequence[str],
+    terrains: Sequence[str],
+    policies: Sequence[str] | None = None,
+    episodes: int = 10,
+    threads: int = 1,
+    no_trot: bool = False,
+    robot: str | None = None,
+    env: str | None = None,
+) -> dict[str, Any]:
+    """The arguments of a transfer report as the extension takes them."""
+    return {
+        "engines": ",".join(engines),
+        "terrains": list(terrains),
+        "policies": None if policies is None else [os.fspath(p) for p in policies],
+        "episodes": int(episodes),
+        "threads": int(threads),
+        "no_trot": bool(no_trot),
+        "robot": robot,
+        "env": env,
+    }
