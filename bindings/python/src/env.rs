@@ -145,7 +145,7 @@ impl RustEnv {
         let env = env_mut(&mut self.env);
         let (o, i) = py.detach(|| env.reset(seed)).map_err(BindingError::from)?;
         buffers::write(py, &buf, "obs", o.as_slice())?;
-        Ok(info::reset_info(py, &i)?)
+        info::reset_info(py, &i)
     }
 
     /// Steps with `action` (a float64 array of `action_dim` elements, in the Rust env's bounds),

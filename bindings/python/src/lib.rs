@@ -5,7 +5,7 @@
 //! - [`env::RustEnv`]: one Rust env; observations are written into a numpy array the caller
 //!   passes, the physics runs with the GIL released;
 //! - [`vector::RustVecEnv`]: K envs on K Rust threads, Gymnasium 1.x's next-step autoreset;
-//! - [`reference`]: Rust-side rollouts and timings for the tests and benchmarks;
+//! - [`reference`](mod@reference): Rust-side rollouts and timings for the tests and benchmarks;
 //! - [`library`]: policy files, the PPO trainer, evaluation and transfer, returning plain data.
 //!
 //! The extension runs inside a Python process: the PyBullet engine attaches to the running

@@ -91,7 +91,7 @@ impl SceneArgs {
     /// Validates and compiles the scene.
     ///
     /// # Errors
-    /// As [`robot`], [`env`], [`terrain`], [`action_space`], and [`CompiledScene::new`].
+    /// As [`robot`], [`env()`], [`terrain`], [`action_space`], and [`CompiledScene::new`].
     pub fn scene(&self) -> Result<CompiledScene> {
         let mut env_spec = env(self.env.as_deref())?;
         if let Some(a) = &self.action_space {

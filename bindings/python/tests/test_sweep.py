@@ -106,3 +106,38 @@ def test_a_worker_killed_mid_sweep_loses_no_finished_cell_and_the_sweep_complete
     with open(out / "report.json") as f:
         report = json.load(f)
     assert len(report["cells"]) == 2 * 2 * 2  # policies x engines x terrains
+
+
+TIMINGS = {"wall_seconds", "total_wall_seconds", "rl_steps_per_second", "physics_steps_per_second",
+           "collect_seconds", "update_seconds", "peak_rss_mb", "files", "progress"}
+
+
+def test_a_training_sweep_cell_equals_the_clis_training(local_ray, tmp_path, root):
+    import re
+
+    config = tmp_path / "ppo.toml"
+    text = (root / "models/ppo.toml").read_text()
+    text = re.sub(r"(?m)^n_steps = \d+", "n_steps = 64", text)
+    text = re.sub(r"(?m)^batch_size = \d+", "batch_size = 32", text)
+    text = re.sub(r"(?m)^n_epochs = \d+", "n_epochs = 2", text)
+    config.write_text(text)
+    out = tmp_path / "train"
+    summaries = sweep.train_sweep(str(out), ["rapier"], ["flat"], [5], rl_steps=128,
+                                  config=str(config), log=lambda _: None)
+    cli = tmp_path / "cli"
+    done = subprocess.run(
+        [str(root / "target/debug/rat-bench"), "train", "--backend", "rapier", "--terrain", "flat",
+         "--rl-steps", "128", "--seed", "5", "--config", str(config), "--out", str(cli), "--json"],
+        check=True, capture_output=True, text=True,
+    )
+    expected = json.loads(done.stdout)
+    got = summaries[0]
+    assert {k: v for k, v in got.items() if k not in TIMINGS} == \
+        {k: v for k, v in expected.items() if k not in TIMINGS}
+    assert got["updates"] == 2
+    # The cell holds the CLI's files; the progress tables agree but for the wall-clock columns.
+    cell = out / "cells" / "rapier-flat-s5"
+    for f in ("checkpoint.json", "policy.json", "progress.csv", "curve.svg"):
+        assert (cell / f).is_file()
+    with open(out / "sweep.json") as f:
+        assert json.load(f)[0]["seed"] == 5
