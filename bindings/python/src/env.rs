@@ -186,3 +186,20 @@ pub fn env_mut(m: &mut Mutex<Env<DynBackend>>) -> &mut Env<DynBackend> {
         Err(p) => p.into_inner(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::next_seed;
+
+    #[test]
+    fn next_seeds_are_a_fixed_sequence_below_2_pow_63() {
+        let mut s = 0;
+        let mut seen = std::collections::HashSet::new();
+        for _ in 0..1000 {
+            s = next_seed(s);
+            assert!(s < 1 << 63);
+            assert!(seen.insert(s));
+        }
+        assert_eq!(next_seed(7), next_seed(7));
+    }
+}

@@ -123,3 +123,32 @@ impl SceneArgs {
         Ok(registry.compile(id, &self.scene()?)?)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specs_come_from_names_paths_or_text() {
+        assert_eq!(terrain("planks").unwrap().name, "planks");
+        let text = TerrainSpec::named("logs").unwrap().to_toml();
+        assert_eq!(terrain(&text).unwrap(), TerrainSpec::named("logs").unwrap());
+        assert!(matches!(terrain("nowhere"), Err(BindingError::Spec(_))));
+        let env_text = EnvSpec::shipped().to_toml();
+        assert_eq!(env(Some(&env_text)).unwrap(), EnvSpec::shipped());
+        assert_eq!(robot(None).unwrap(), RobotSpec::shipped());
+        let e = action_space("polar").unwrap_err().to_string();
+        assert!(e.contains("action_space = polar"), "{e}");
+    }
+
+    #[test]
+    fn the_action_space_override_reaches_the_scene() {
+        let args = SceneArgs {
+            engine: "rapier".into(),
+            terrain: "flat".into(),
+            action_space: Some("joint".into()),
+            ..SceneArgs::default()
+        };
+        assert_eq!(args.scene().unwrap().env().action_space, ActionSpace::Joint);
+    }
+}
