@@ -4,7 +4,8 @@ run (interleaved repetitions, medians).
     .venv/bin/python bindings/python/bench/overhead.py [--engine rapier] [--terrain planks]
         [--steps 400] [--reps 5] [--native target/release/librat_locomotion_native.so]
 
-Rows (RL steps of the hierarchical space: one time cluster each, constant action, resets on
+Wall time, and the thread CPU time of the stepping thread (robust on a shared machine: it counts
+only this thread's work). Rows (RL steps of the hierarchical space: one time cluster each, constant action, resets on
 episode ends included):
   rust        the env stepped in a Rust loop (`_native.time_rust_steps`), no Python per step;
   python      `RatLocomotionEnv.step` from a Python loop (numpy in and out, info dict);
@@ -39,6 +40,11 @@ def load_package(native: str | None):
         worker = os.path.join(os.path.dirname(os.path.abspath(native)), "rat-pybullet-worker")
         if os.path.isfile(worker):
             shutil.copy(worker, os.path.join(pkg, "rat-pybullet-worker"))
+        # The extension finds libmujoco through its RUNPATH $ORIGIN/../mujoco: the venv's wheel.
+        import importlib.util
+
+        mj = os.path.dirname(importlib.util.find_spec("mujoco").origin)
+        os.symlink(mj, os.path.join(d, "mujoco"))
         sys.path.insert(0, d)
     import rat_locomotion
 
@@ -60,14 +66,20 @@ def main() -> None:
     action = np.ones(4)
     n = args.steps
 
-    def py_loop(env) -> float:
+    def py_loop(env) -> tuple[float, float]:
         env.reset(seed=0)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         for _ in range(n):
             _, _, te, tr, _ = env.step(action)
             if te or tr:
                 env.reset()
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, time.thread_time() - c0
+
+    def rust_loop() -> tuple[float, float]:
+        # The Rust loop runs on this thread (GIL released): its thread CPU time is the steps'.
+        c0 = time.thread_time()
+        wall = rl._native.time_rust_steps(args.engine, args.terrain, 0, action, n)
+        return wall, time.thread_time() - c0
 
     def vec_loop(v) -> float:
         v.reset(seed=0)
@@ -82,20 +94,26 @@ def main() -> None:
     v1 = rl.RatLocomotionVectorEnv(1, engine=args.engine, terrain=args.terrain)
     v2 = rl.RatLocomotionVectorEnv(2, engine=args.engine, terrain=args.terrain)
     rows: dict[str, list[float]] = {k: [] for k in ("rust", "python", "gym.make", "vector x1", "vector x2")}
+    cpu: dict[str, list[float]] = {k: [] for k in ("rust", "python", "gym.make")}
     for _ in range(args.reps):
-        rows["rust"].append(rl._native.time_rust_steps(args.engine, args.terrain, 0, action, n) / n)
-        rows["python"].append(py_loop(env) / n)
-        rows["gym.make"].append(py_loop(made) / n)
+        for k, f in (("rust", rust_loop), ("python", lambda: py_loop(env)), ("gym.make", lambda: py_loop(made))):
+            w, c = f()
+            rows[k].append(w / n)
+            cpu[k].append(c / n)
         rows["vector x1"].append(vec_loop(v1) / n)
         rows["vector x2"].append(vec_loop(v2) / (2 * n))
     med = {k: statistics.median(v) for k, v in rows.items()}
+    mcpu = {k: statistics.median(v) for k, v in cpu.items()}
     build = os.path.basename(args.native) if args.native else "installed (dev profile)"
     print(f"engine {args.engine}, terrain {args.terrain}, {n} RL steps x {args.reps} reps, build: {build}")
-    print(f"{'loop':<11} {'us / RL step':>13} {'RL steps/s':>11} {'vs rust':>9}")
+    print(f"{'loop':<11} {'wall us/step':>13} {'RL steps/s':>11} {'vs rust':>8} {'CPU us/step':>12} {'vs rust':>8}")
     for k, s in med.items():
-        print(f"{k:<11} {s * 1e6:>13.1f} {1 / s:>11.0f} {s / med['rust']:>8.3f}x")
+        c = f"{mcpu[k] * 1e6:>12.1f} {mcpu[k] / mcpu['rust']:>7.3f}x" if k in mcpu else ""
+        print(f"{k:<11} {s * 1e6:>13.1f} {1 / s:>11.0f} {s / med['rust']:>7.3f}x {c}")
     over = med["python"] / med["rust"] - 1
-    print(f"Python step overhead over the Rust step: {over * 100:+.1f} % (goal <= 10 %)")
+    over_cpu = mcpu["python"] / mcpu["rust"] - 1
+    print(f"Python step overhead over the Rust step: {over * 100:+.1f} % wall, {over_cpu * 100:+.1f} % thread CPU"
+          f" ({(mcpu['python'] - mcpu['rust']) * 1e6:.1f} us per step; goal <= 10 %)")
     print(f"vector x2 / vector x1 throughput: {med['vector x1'] / med['vector x2']:.2f}x (goal >= 1.8x);"
           f" vector x2 / one python env: {med['python'] / med['vector x2']:.2f}x")
 
