@@ -30,7 +30,14 @@ if [ -z "${RAT_PYTHON_FORCE:-}" ] && [ -f "$stamp_file" ] && [ "$(cat "$stamp_fi
   exit 0
 fi
 t0=$(date +%s)
-cargo test --workspace --all-features --no-run --quiet 2>&1 | grep -v '^  Executable' >&2 || true
+set +e
+cargo test --workspace --all-features --no-run --quiet 2>&1 | grep -v '^  Executable' >&2
+built=${PIPESTATUS[0]}
+set -e
+if [ "$built" -ne 0 ]; then
+  echo "python-package: the build failed (cargo test --workspace --all-features --no-run)" >&2
+  exit 1
+fi
 so="$root/target/debug/deps/librat_locomotion_native.so"
 worker="$root/target/debug/rat-pybullet-worker"
 for f in "$so" "$worker"; do

@@ -7,7 +7,8 @@ MJCF), RL steps per second side by side in one run (interleaved, medians).
     .venv/bin/python bindings/python/bench/sb3_compare.py [--steps 4096] [--reps 2] [--terrain planks]
         [--native target/release/librat_locomotion_native.so]
 
-Each run trains ``--steps`` RL steps (SB3's n_steps = 2048 per update, so 4096 are two rollouts
+Wall time, and process CPU time (one torch thread, the env on the same thread: robust on a shared
+machine). Each run trains ``--steps`` RL steps (SB3's n_steps = 2048 per update, so 4096 are two rollouts
 and two updates of 10 epochs); its wall time includes collection and updates, as in training.
 Reference: the authors' setup trains at about 62 RL steps/s on one core.
 """
@@ -45,19 +46,21 @@ def main() -> None:
         "authors' way (Python IK, mujoco)": lambda: AuthorsWayEnv(args.terrain),
     }
     rates: dict[str, list[float]] = {k: [] for k in makers}
+    cpu_rates: dict[str, list[float]] = {k: [] for k in makers}
     for rep in range(args.reps):
         for name, make in makers.items():
             env = make()
             model = PPO("MlpPolicy", env, seed=rep, device="cpu", verbose=0)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             model.learn(total_timesteps=args.steps)
             rates[name].append(args.steps / (time.perf_counter() - t0))
+            cpu_rates[name].append(args.steps / (time.process_time() - c0))
     build = os.path.basename(args.native) if args.native else "installed (dev profile)"
     print(f"SB3 PPO defaults, {args.steps} RL steps x {args.reps} reps on {args.terrain}, one torch thread, build: {build}")
-    print(f"{'env':<34} {'RL steps/s':>11}")
+    print(f"{'env':<34} {'RL steps/s (wall)':>18} {'per CPU second':>15}")
     for name, r in rates.items():
-        print(f"{name:<34} {statistics.median(r):>11.1f}")
-    print(f"{'authors (paper setup, reference)':<34} {62:>11.1f}")
+        print(f"{name:<34} {statistics.median(r):>18.1f} {statistics.median(cpu_rates[name]):>15.1f}")
+    print(f"{'authors (paper setup, reference)':<34} {62:>18.1f}")
 
 
 if __name__ == "__main__":
