@@ -160,3 +160,16 @@ def test_a_spec_file_path_works_like_its_text(tmp_path, short_env):
     b = rat_locomotion.RatLocomotionEnv(env=short_env)
     assert a.rust.max_steps == b.rust.max_steps == 6
     assert a.reset(seed=1)[0].tobytes() == b.reset(seed=1)[0].tobytes()
+
+
+def test_pybullet_runs_on_this_interpreter_and_mujoco_on_the_venvs_library():
+    import sys
+
+    env = rat_locomotion.RatLocomotionEnv(engine="pybullet", terrain="flat")
+    env.reset(seed=0)
+    # The engine imported pybullet into this interpreter (no second interpreter was started).
+    assert "pybullet" in sys.modules
+    rat_locomotion.RatLocomotionEnv(engine="mujoco", terrain="flat").reset(seed=0)
+    with open("/proc/self/maps") as f:
+        libs = {line.split()[-1] for line in f if "libmujoco" in line}
+    assert libs and all("/site-packages/mujoco/" in p for p in libs), libs
