@@ -6,7 +6,7 @@
 # The extension is the cdylib `cargo test --workspace --all-features` builds anyway (dev profile,
 # dependencies at opt-level 3, the workspace's own target/), so after the Rust tests this builds
 # nothing new; it is installed with the Python sources and the PyBullet worker binary into
-# site-packages/rat_locomotion/. A distributable wheel: `maturin build --release` in
+# site-packages/rat_locomotion/. A distributable wheel: `maturin build --release --auditwheel skip` in
 # bindings/python (pyproject.toml).
 #
 #   scripts/python-package.sh          # build if needed, install if changed
