@@ -6,6 +6,7 @@
 //! faithful_reference`), whose output is committed in `models/reference/faithful-mujoco.txt`.
 use rat_core::env::Env;
 use rat_core::scene::CompiledScene;
+use rat_eval::open_loop::targets::flat_misses;
 use rat_eval::open_loop::{
     AuthorsReference, OpenLoopEpisode, OpenLoopStatus, OpenLoopSummary, Twin, open_loop_episode,
     reference_scene,
@@ -100,45 +101,8 @@ fn episodes(terrain: &str, starts: u64) -> (Vec<OpenLoopEpisode>, OpenLoopSummar
 fn flat_trot_matches_the_authors_model() {
     let (_, s) = episodes("flat", CI_STARTS);
     let r = AuthorsReference::shipped().unwrap();
-    let r = r.terrain("flat").unwrap();
-    let speed_ref = 0.157; // issue 11; the published model's 0.156 m/s over its 201 clusters
-    assert_eq!(s.passed, s.starts, "{}", s.describe());
-    assert!(
-        (s.speed_mean_mps / speed_ref - 1.0).abs() < 0.10,
-        "flat speed {} m/s vs {speed_ref}",
-        s.speed_mean_mps
-    );
-    let p = s.posture.unwrap();
-    let f = r.flat_figures.unwrap();
-    assert!(
-        (p.hind_foot_height_m.p95 - 0.0072).abs() < 0.002,
-        "hind p95 {} (published {})",
-        p.hind_foot_height_m.p95,
-        f.hind_foot_height_m.p95
-    );
-    assert!(
-        (p.front_foot_height_m.p95 - 0.0211).abs() < 0.002,
-        "front p95 {} (published {})",
-        p.front_foot_height_m.p95,
-        f.front_foot_height_m.p95
-    );
-    let want = f.imu_height_trot_m;
-    for (got, want, key) in [
-        (p.imu_height_m.mean, want.mean, "mean"),
-        (p.imu_height_m.p5, want.p5, "p5"),
-        (p.imu_height_m.p95, want.p95, "p95"),
-    ] {
-        assert!(
-            (got - want).abs() < 0.003,
-            "IMU trot {key} {got} m vs {want} m"
-        );
-    }
-    assert!(
-        (s.imu_stand_mean_m - r.imu_height_stand_m_mean).abs() < 0.003,
-        "IMU standing {} m vs {} m",
-        s.imu_stand_mean_m,
-        r.imu_height_stand_m_mean
-    );
+    let misses = flat_misses(&s, r.terrain("flat").unwrap());
+    assert!(misses.is_empty(), "{}\n{}", s.describe(), misses.join("\n"));
 }
 
 #[test]

@@ -45,6 +45,7 @@ use serde::Serialize;
 
 pub mod reference;
 pub mod table;
+pub mod targets;
 pub use reference::AuthorsReference;
 pub use table::{OpenLoopCell, OpenLoopPlan, OpenLoopTable};
 
