@@ -365,6 +365,38 @@ fn same_seed_gives_bit_identical_runs_in_process_and_in_a_worker() {
     );
 }
 
+/// A worker reports its own bodies' poses and contact points (not the trait's kinematic default,
+/// which would hold the passive joints at their start angles): bit-identical to the in-process
+/// backend's after the same 300 steps of the trot, the knees and ankles away from their start.
+#[test]
+fn a_worker_reports_the_same_body_poses_and_contacts_as_the_in_process_backend() {
+    let scene = flat();
+    let model = Arc::new(PyBulletModel::compile(&scene, PyBulletOptions::default()).unwrap());
+    let robot = scene.model().clone();
+    let mut local = PyBulletBackend::from_model(model.clone()).unwrap();
+    let mut worker = PyBulletWorker::from_model(&model).unwrap();
+    let (mut a, mut b) = (vec![], vec![]);
+    frames(&mut local, &scene, 300);
+    frames(&mut worker, &scene, 300);
+    local.body_poses(&robot, &mut a).unwrap();
+    worker.body_poses(&robot, &mut b).unwrap();
+    assert_eq!(a.len(), robot.bodies.len());
+    assert_eq!(a, b);
+    let mut kinematic = vec![];
+    rat_core::backend::kinematic_body_poses(&robot, &worker.sensors().unwrap(), &mut kinematic);
+    let moved = robot
+        .passive_joints
+        .iter()
+        .filter(|p| a[p.child].rotation.angle_to(&kinematic[p.child].rotation) > 1e-3)
+        .count();
+    assert!(moved > 0, "the passive joints stayed at their start angles");
+    let (mut ca, mut cb) = (vec![], vec![]);
+    assert!(local.contact_points(&mut ca).unwrap());
+    assert!(worker.contact_points(&mut cb).unwrap());
+    assert!(!ca.is_empty(), "standing on flat ground touches it");
+    assert_eq!(ca, cb);
+}
+
 #[test]
 fn explicit_torque_runs_and_implicit_pd_is_a_typed_error() {
     let scene = flat();

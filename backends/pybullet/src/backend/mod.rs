@@ -14,6 +14,7 @@ mod step;
 
 pub(crate) use build::configure_engine;
 pub use options::{ConstraintSolver, ContactCompliance, PyBulletOptions};
+pub(crate) use step::{BodyLink, body_links};
 
 use crate::client::{Client, engine_err};
 use crate::faithful::MAX_PASSIVE;

@@ -214,12 +214,24 @@ impl PyBulletBackend {
 }
 
 impl PyBulletBackend {
-    /// Every body frame's world pose: the trunk's from the base's inertial frame (as the
-    /// sensors), each leg body's from `getLinkState(..., computeForwardKinematics=1)`'s URDF link
-    /// frame (items 4 and 5), which sits on the body's joint like the model's frame.
+    /// Every body frame's world pose, the trunk first, in the order of `model.bodies`: the trunk's
+    /// from the base's inertial frame (as the sensors), each leg body's from
+    /// `getLinkState(..., computeForwardKinematics=1)`'s URDF link frame (items 4 and 5), which sits
+    /// on the body's joint like the model's frame.
     pub(super) fn read_body_poses(
         &mut self,
         model: &RobotModel,
+        out: &mut Vec<Isometry3<f64>>,
+    ) -> Result<(), BackendError> {
+        let links = body_links(model)?;
+        self.read_link_poses(&links, out)
+    }
+
+    /// The trunk's pose, then the world pose of the child link of each of `links` (one
+    /// `getLinkStates` call).
+    pub(crate) fn read_link_poses(
+        &mut self,
+        links: &[BodyLink],
         out: &mut Vec<Isometry3<f64>>,
     ) -> Result<(), BackendError> {
         let err = engine_err("getLinkStates");
@@ -232,32 +244,26 @@ impl PyBulletBackend {
                 Translation3::from(trunk),
                 frame.orientation,
             ));
-            let mut links = Vec::with_capacity(model.bodies.len());
-            for b in 1..model.bodies.len() {
-                let servo = model.joints.iter().position(|jm| jm.child == b);
-                let passive = model.passive_joints.iter().position(|p| p.child == b);
-                let link = match (servo, passive) {
-                    (Some(j), _) => Some(self.joint_ids[j]),
-                    (None, Some(p)) => self.passive_indices().get(p).copied(),
-                    (None, None) => None,
-                }
+            let passive = self.passive_indices().to_vec();
+            let ids = links
+                .iter()
+                .map(|l| match *l {
+                    BodyLink::Servo(j) => self.joint_ids.get(j).copied(),
+                    BodyLink::Passive(p) => passive.get(p).copied(),
+                })
+                .collect::<Option<Vec<i32>>>()
                 .ok_or_else(|| BackendError::Engine {
                     backend: BACKEND.into(),
-                    message: format!(
-                        "body {} has no joint to its parent in this simulation",
-                        model.bodies[b].name
-                    ),
+                    message: "a body's joint is not in this simulation".into(),
                 })?;
-                links.push(link);
-            }
-            if links.is_empty() {
+            if ids.is_empty() {
                 return Ok(());
             }
             // One call for every link (pybullet's getLinkStates).
             let kw = crate::client::kwargs!(py; "computeForwardKinematics" => 1)?;
             let states = self
                 .client
-                .call_kw(py, "getLinkStates", (self.robot, links), &kw)?;
+                .call_kw(py, "getLinkStates", (self.robot, ids), &kw)?;
             for state in states.try_iter().map_err(&err)? {
                 let state = state
                     .map_err(&err)?
@@ -282,7 +288,7 @@ impl PyBulletBackend {
 
     /// The robot's points (`positionOnA`) of its touching contacts (distance at most
     /// [`CONTACT_DISTANCE_M`]) with the terrain.
-    pub(super) fn read_contact_points(
+    pub(crate) fn read_contact_points(
         &mut self,
         out: &mut Vec<Vector3<f64>>,
     ) -> Result<(), BackendError> {
@@ -333,4 +339,39 @@ pub(super) fn check_finite(what: &str, values: &[f64]) -> Result<(), BackendErro
             message: format!("{what}[{i}] = {} is not finite", values[i]),
         }),
     }
+}
+
+/// The joint a body (other than the trunk) hangs from: a servo joint (crate-wide index) or a
+/// passive joint (index into `RobotModel::passive_joints`). What a worker process needs to report
+/// poses without the robot model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum BodyLink {
+    /// Servo joint `j`.
+    Servo(usize),
+    /// Passive joint `p`.
+    Passive(usize),
+}
+
+/// The [`BodyLink`] of every body of `model` after the trunk, in body order.
+///
+/// # Errors
+/// [`BackendError::Engine`] for a body without a joint to its parent.
+pub(crate) fn body_links(model: &RobotModel) -> Result<Vec<BodyLink>, BackendError> {
+    (1..model.bodies.len())
+        .map(|b| {
+            let servo = model.joints.iter().position(|jm| jm.child == b);
+            let passive = model.passive_joints.iter().position(|p| p.child == b);
+            match (servo, passive) {
+                (Some(j), _) => Ok(BodyLink::Servo(j)),
+                (None, Some(p)) => Ok(BodyLink::Passive(p)),
+                (None, None) => Err(BackendError::Engine {
+                    backend: BACKEND.into(),
+                    message: format!(
+                        "body {} has no joint to its parent in this simulation",
+                        model.bodies[b].name
+                    ),
+                }),
+            }
+        })
+        .collect()
 }

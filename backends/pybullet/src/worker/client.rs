@@ -2,8 +2,8 @@
 
 use super::codec::{In, Out, protocol_error, read_frame, write_frame};
 use super::{
-    OP_INIT, OP_QUIT, OP_RAW_STEP, OP_RESET, OP_RESTORE, OP_SNAPSHOT, OP_STEP, WORKER_ARG,
-    worker_executable,
+    OP_BODY_POSES, OP_CONTACT_POINTS, OP_INIT, OP_QUIT, OP_RAW_STEP, OP_RESET, OP_RESTORE,
+    OP_SNAPSHOT, OP_STEP, WORKER_ARG, worker_executable,
 };
 use crate::backend::PyBulletOptions;
 use crate::model::PyBulletModel;
@@ -11,6 +11,8 @@ use crate::python::BACKEND;
 use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
 use rat_core::error::BackendError;
 use rat_core::leg::NUM_JOINTS;
+use rat_core::model::RobotModel;
+use rat_core::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rat_core::scene::CompiledScene;
 use std::io::{BufReader, BufWriter};
 use std::path::Path;
@@ -258,5 +260,56 @@ impl PhysicsBackend for PyBulletWorker {
         self.begin();
         self.request.u32(snapshot.handle.id);
         self.call_frame(OP_RESTORE)
+    }
+
+    /// The worker's own bodies' poses (the in-process backend's `getLinkStates`), not kinematics.
+    fn body_poses(
+        &mut self,
+        model: &RobotModel,
+        out: &mut Vec<Isometry3<f64>>,
+    ) -> Result<(), BackendError> {
+        let links = crate::backend::body_links(model)?;
+        self.begin();
+        self.request.u32(links.len() as u32);
+        for l in &links {
+            let (kind, i) = match *l {
+                crate::backend::BodyLink::Servo(j) => (0, j),
+                crate::backend::BodyLink::Passive(p) => (1, p),
+            };
+            self.request.u8(kind);
+            self.request.u32(i as u32);
+        }
+        self.call(OP_BODY_POSES)?;
+        let mut r = In(&self.reply);
+        let n = r.u32().map_err(protocol_error)? as usize;
+        if n != links.len() + 1 {
+            return Err(protocol_error(format!(
+                "{n} poses for {} bodies",
+                links.len() + 1
+            )));
+        }
+        out.clear();
+        for _ in 0..n {
+            let v = r.f64s::<7>().map_err(protocol_error)?;
+            out.push(Isometry3::from_parts(
+                Translation3::new(v[0], v[1], v[2]),
+                UnitQuaternion::new_unchecked(Quaternion::new(v[3], v[4], v[5], v[6])),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The worker's robot-terrain contact points.
+    fn contact_points(&mut self, out: &mut Vec<Vector3<f64>>) -> Result<bool, BackendError> {
+        self.begin();
+        self.call(OP_CONTACT_POINTS)?;
+        let mut r = In(&self.reply);
+        let n = r.u32().map_err(protocol_error)? as usize;
+        out.clear();
+        for _ in 0..n {
+            let v = r.f64s::<3>().map_err(protocol_error)?;
+            out.push(Vector3::new(v[0], v[1], v[2]));
+        }
+        Ok(true)
     }
 }

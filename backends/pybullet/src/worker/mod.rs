@@ -68,6 +68,9 @@ pub(crate) const OP_SENSORS: u8 = 5;
 pub(crate) const OP_SNAPSHOT: u8 = 6;
 pub(crate) const OP_RESTORE: u8 = 7;
 pub(crate) const OP_QUIT: u8 = 8;
+/// Body poses: the request lists each body's joint ([`BodyLink`](crate::backend::BodyLink)).
+pub(crate) const OP_BODY_POSES: u8 = 9;
+pub(crate) const OP_CONTACT_POINTS: u8 = 10;
 
 static HOSTS_WORKERS: AtomicBool = AtomicBool::new(false);
 

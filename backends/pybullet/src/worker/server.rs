@@ -2,9 +2,10 @@
 
 use super::codec::{In, Out, protocol_error, read_frame, write_frame};
 use super::{
-    OP_INIT, OP_QUIT, OP_RAW_STEP, OP_RESET, OP_RESTORE, OP_SENSORS, OP_SNAPSHOT, OP_STEP,
+    OP_BODY_POSES, OP_CONTACT_POINTS, OP_INIT, OP_QUIT, OP_RAW_STEP, OP_RESET, OP_RESTORE,
+    OP_SENSORS, OP_SNAPSHOT, OP_STEP,
 };
-use crate::backend::{PyBulletBackend, PyBulletSnapshot};
+use crate::backend::{BodyLink, PyBulletBackend, PyBulletSnapshot};
 use crate::python::BACKEND;
 use rat_core::backend::{InitialState, PhysicsBackend};
 use rat_core::error::BackendError;
@@ -13,6 +14,9 @@ use rat_core::nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::collections::HashMap;
 use std::io::{BufReader, BufWriter};
 use std::sync::Arc;
+
+/// Upper bound on the bodies a pose request may list (the faithful twin has 17).
+const MAX_BODIES: usize = 1024;
 
 /// The worker's main loop on stdin/stdout; returns the process exit code (0 after `QUIT` or when
 /// the parent goes away, 2 when stdout cannot be claimed).
@@ -30,6 +34,8 @@ pub fn serve() -> i32 {
     let mut snapshots: HashMap<u32, PyBulletSnapshot> = HashMap::new();
     let mut next_handle = 1u32;
     let mut buf = Vec::new();
+    let mut poses = Vec::new();
+    let mut points = Vec::new();
     loop {
         let op = match read_frame(&mut r, &mut buf) {
             Ok(op) => op,
@@ -89,6 +95,37 @@ pub fn serve() -> i32 {
                     })?;
                     b.restore(s)?;
                     reply.frame(&b.sensors()?);
+                }
+                OP_BODY_POSES => {
+                    let n = input.u32().map_err(protocol_error)? as usize;
+                    if n > MAX_BODIES {
+                        return Err(protocol_error(format!(
+                            "{n} bodies asked for, at most {MAX_BODIES}"
+                        )));
+                    }
+                    let mut links = Vec::with_capacity(n);
+                    for _ in 0..n {
+                        let kind = input.u8().map_err(protocol_error)?;
+                        let i = input.u32().map_err(protocol_error)? as usize;
+                        links.push(match kind {
+                            0 => BodyLink::Servo(i),
+                            1 => BodyLink::Passive(i),
+                            k => return Err(protocol_error(format!("unknown body link {k}"))),
+                        });
+                    }
+                    b.read_link_poses(&links, &mut poses)?;
+                    reply.u32(poses.len() as u32);
+                    for p in &poses {
+                        let (t, q) = (p.translation.vector, p.rotation.quaternion());
+                        reply.f64s(&[t.x, t.y, t.z, q.w, q.i, q.j, q.k]);
+                    }
+                }
+                OP_CONTACT_POINTS => {
+                    b.read_contact_points(&mut points)?;
+                    reply.u32(points.len() as u32);
+                    for p in &points {
+                        reply.f64s(&[p.x, p.y, p.z]);
+                    }
                 }
                 other => return Err(protocol_error(format!("unknown op {other}"))),
             }
