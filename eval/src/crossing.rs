@@ -64,8 +64,12 @@ pub fn obstacle_x_ranges(terrain: &TerrainSpec) -> Vec<(f64, f64)> {
     out
 }
 
-/// Foot end points in the world for one trace sample (m), LF, RF, LH, RH.
+/// Foot end points in the world for one trace sample (m), LF, RF, LH, RH: the engine's own where
+/// the trace recorded them (robots with passive joints), else from the joint angles.
 pub fn feet_in_world(model: &RobotModel, s: &TraceSample) -> [Vector3<f64>; 4] {
+    if let Some(feet) = s.feet_world_m {
+        return feet;
+    }
     let origin = s.body_position_m - s.orientation * model.imu_position;
     model
         .feet_in_trunk(&s.joint_positions)
@@ -175,6 +179,7 @@ mod tests {
             joint_targets: q,
             foot_contacts: Some(contacts),
             action: [0.0; 8],
+            feet_world_m: None,
         }
     }
 

@@ -161,3 +161,57 @@ fn percentiles_are_numpys_linear_ones() {
     assert!((percentile(&x, 95.0) - 3.85).abs() < 1e-12);
     assert!(percentile(&[], 50.0).is_nan());
 }
+
+#[test]
+fn the_faithful_twins_trace_places_the_feet_from_the_engines_poses() -> Result<(), EvalError> {
+    let (robot, mut env_spec) = Twin::Faithful.specs();
+    env_spec.episode.max_rl_steps = 30;
+    let scene = rat_core::scene::CompiledScene::new(
+        rat_core::spec::Scene {
+            robot,
+            terrain: TerrainSpec::named("flat").unwrap(),
+        },
+        env_spec,
+    )?;
+    let compiled = builtin().compile(EngineId::Rapier, &scene)?;
+    let mut env = compiled.env()?;
+    env.set_tracing(true);
+    env.add_observer(rat_eval::posture::PostureRecorder::new(&scene));
+    rat_core::rollout::rollout(&mut env, &mut OpenLoopTrot::default(), 2, None)?;
+    let trace = env.trace().unwrap().to_vec();
+    let posture = env
+        .remove_observer::<rat_eval::posture::PostureRecorder>()
+        .unwrap();
+    assert!(trace.iter().all(|s| s.feet_world_m.is_some()));
+    // The last sample's feet are the posture recorder's last foot points (same poses, same step).
+    let last = trace.last().unwrap().feet_world_m.unwrap();
+    let s = posture.samples();
+    let n = s.front_z.len();
+    assert_eq!([last[0].z, last[1].z], [s.front_z[n - 2], s.front_z[n - 1]]);
+    assert_eq!([last[2].z, last[3].z], [s.hind_z[n - 2], s.hind_z[n - 1]]);
+    // Joint angles alone (the passive joints at their start angles) misplace them by millimetres.
+    let model = scene.model();
+    let off = trace
+        .iter()
+        .map(|t| {
+            let origin = t.body_position_m - t.orientation * model.imu_position;
+            let kin = model.feet_in_trunk(&t.joint_positions);
+            (0..4)
+                .map(|i| (origin + t.orientation * kin[i] - t.feet_world_m.unwrap()[i]).norm())
+                .fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max);
+    assert!(off > 0.001, "largest kinematic error {off} m");
+    // The rigid twin's trace keeps the kinematic feet.
+    let mut rigid = builtin().compile(EngineId::Rapier, &rigid_flat())?.env()?;
+    rigid.set_tracing(true);
+    rat_core::rollout::rollout(&mut rigid, &mut OpenLoopTrot::default(), 2, Some(3))?;
+    assert!(
+        rigid
+            .trace()
+            .unwrap()
+            .iter()
+            .all(|s| s.feet_world_m.is_none())
+    );
+    Ok(())
+}

@@ -236,7 +236,8 @@ impl<B: PhysicsBackend, F: ClusterFilter + Default> Env<B, F> {
     pub fn set_tracing(&mut self, on: bool) {
         self.remove_observer::<Trace>();
         if on {
-            self.add_observer(Trace::default());
+            let trace = Trace::for_model(self.model());
+            self.add_observer(trace);
         }
     }
 

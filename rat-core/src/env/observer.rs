@@ -40,7 +40,7 @@
 //! assert_eq!(kept.0.len(), 4); // physics steps 510, 520, 530, 540
 //! ```
 
-use crate::backend::{InitialState, SensorFrame};
+use crate::backend::{InitialState, PhysicsBackend, SensorFrame};
 use crate::kinematics::PlanePoint;
 use crate::leg::{Leg, NUM_JOINTS};
 use crate::model::RobotModel;
@@ -114,28 +114,66 @@ pub struct TraceSample {
     pub foot_contacts: Option<[bool; 4]>,
     /// Action in effect.
     pub action: [f64; 8],
+    /// The foot points (`FootModel::tip`) in the world from the engine's own body poses, on a
+    /// robot with passive joints (the faithful twin: its servo angles alone do not place the feet);
+    /// `None` on the rigid twin (the feet follow from `joint_positions`) or where the engine could
+    /// not report its poses (m).
+    pub feet_world_m: Option<[Vector3<f64>; 4]>,
+}
+
+/// What a [`Trace`] needs to place the feet of a robot with passive joints.
+#[derive(Debug, Clone, PartialEq)]
+struct FeetProbe {
+    model: RobotModel,
+    poses: Vec<nalgebra::Isometry3<f64>>,
 }
 
 /// The observer that records a [`TraceSample`] per physics step since the last reset (allocates).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Trace {
     samples: Vec<TraceSample>,
+    feet: Option<Box<FeetProbe>>,
 }
 
 impl Trace {
+    /// A trace of episodes of `model`: on a robot with passive joints it also records every foot
+    /// point's world position from the engine's body poses ([`TraceSample::feet_world_m`]).
+    pub fn for_model(model: &RobotModel) -> Trace {
+        Trace {
+            samples: Vec::new(),
+            feet: (!model.passive_joints.is_empty()).then(|| {
+                Box::new(FeetProbe {
+                    model: model.clone(),
+                    poses: Vec::with_capacity(model.bodies.len()),
+                })
+            }),
+        }
+    }
+
     /// The samples since the last reset.
     pub fn samples(&self) -> &[TraceSample] {
         &self.samples
     }
 }
 
-impl<B: ?Sized> StepObserver<B> for Trace {
+impl<B: PhysicsBackend + ?Sized> StepObserver<B> for Trace {
     fn on_reset(&mut self, _: u64, _: &InitialState) {
         self.samples.clear();
     }
 
-    fn on_physics_step(&mut self, step: &PhysicsStep<'_>, _: &mut B) {
+    fn on_physics_step(&mut self, step: &PhysicsStep<'_>, backend: &mut B) {
         let f = step.sensors;
+        let feet_world_m = self.feet.as_mut().and_then(|p| {
+            let FeetProbe { model, poses } = &mut **p;
+            backend.body_poses(model, poses).ok()?;
+            let feet = model.feet;
+            Some(feet.map(|ft| {
+                poses.get(ft.body).map_or_else(Vector3::zeros, |pose| {
+                    (pose * nalgebra::Point3::from(ft.tip)).coords
+                })
+            }))
+            .filter(|_| poses.len() == model.bodies.len())
+        });
         self.samples.push(TraceSample {
             sim_time_s: f.sim_time_s,
             rl_step: step.rl_step,
@@ -145,6 +183,7 @@ impl<B: ?Sized> StepObserver<B> for Trace {
             joint_targets: *step.joint_targets,
             foot_contacts: f.foot_contacts,
             action: *step.action,
+            feet_world_m,
         });
     }
 }
