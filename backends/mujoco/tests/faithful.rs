@@ -4,11 +4,10 @@
 //! the harness's definitions (`rat_eval::open_loop`). CI runs a 3-start subset; the full 10-start
 //! set is the `faithful_reference` example (`cargo run --release -p rat-mujoco --example
 //! faithful_reference`), whose output is committed in `models/reference/faithful-mujoco.txt`.
-use rat_core::env::Env;
 use rat_core::scene::CompiledScene;
 use rat_eval::open_loop::targets::flat_misses;
 use rat_eval::open_loop::{
-    AuthorsReference, OpenLoopEpisode, OpenLoopStatus, OpenLoopSummary, Twin, open_loop_episode,
+    AuthorsReference, OpenLoopEpisode, OpenLoopStatus, OpenLoopSummary, Twin, episodes_on,
     reference_scene,
 };
 use rat_mujoco::{MujocoBackend, MujocoModel};
@@ -86,12 +85,10 @@ fn the_start_pose_is_inside_every_limit() {
 fn episodes(terrain: &str, starts: u64) -> (Vec<OpenLoopEpisode>, OpenLoopSummary) {
     let scene = reference_scene(Twin::Faithful, terrain).unwrap();
     let model = Arc::new(MujocoModel::new(&scene).unwrap());
-    let eps: Vec<_> = (0..starts)
-        .map(|seed| {
-            let mut env = Env::new(MujocoBackend::from_model(model.clone()).unwrap(), &scene);
-            open_loop_episode(&mut env, seed, 200).unwrap()
-        })
-        .collect();
+    let eps = episodes_on(&scene, starts, 200, || {
+        MujocoBackend::from_model(model.clone())
+    })
+    .unwrap();
     let summary = OpenLoopSummary::of(terrain, &eps).unwrap();
     eprintln!("{}", summary.describe());
     (eps, summary)

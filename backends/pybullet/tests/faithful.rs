@@ -17,7 +17,7 @@ use rat_core::tendon::LimitPenalty;
 use rat_core::{Env, error::BackendError};
 use rat_eval::open_loop::targets::flat_misses;
 use rat_eval::open_loop::{
-    AuthorsReference, OpenLoopEpisode, OpenLoopStatus, OpenLoopSummary, Twin, open_loop_episode,
+    AuthorsReference, OpenLoopEpisode, OpenLoopStatus, OpenLoopSummary, Twin, episodes_on,
     reference_scene,
 };
 use rat_pybullet::{
@@ -456,12 +456,10 @@ fn domain_randomisation_samples_of_the_faithful_twin_compile_and_run() {
 fn episodes(terrain: &str, starts: u64) -> (Vec<OpenLoopEpisode>, OpenLoopSummary) {
     let scene = reference_scene(Twin::Faithful, terrain).unwrap();
     let model = Arc::new(PyBulletModel::compile(&scene, PyBulletOptions::default()).unwrap());
-    let eps: Vec<_> = (0..starts)
-        .map(|seed| {
-            let mut env = Env::new(PyBulletBackend::from_model(model.clone()).unwrap(), &scene);
-            open_loop_episode(&mut env, seed, 200).unwrap()
-        })
-        .collect();
+    let eps = episodes_on(&scene, starts, 200, || {
+        PyBulletBackend::from_model(model.clone())
+    })
+    .unwrap();
     let summary = OpenLoopSummary::of(terrain, &eps).unwrap();
     eprintln!("{}", summary.describe());
     (eps, summary)

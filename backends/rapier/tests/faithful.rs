@@ -14,7 +14,7 @@ use rat_core::spec::{RobotSpec, Scene, TerrainSpec};
 use rat_core::tendon::LimitPenalty;
 use rat_eval::open_loop::targets::flat_misses;
 use rat_eval::open_loop::{
-    AuthorsReference, OpenLoopEpisode, OpenLoopStatus, OpenLoopSummary, Twin, open_loop_episode,
+    AuthorsReference, OpenLoopEpisode, OpenLoopStatus, OpenLoopSummary, Twin, episodes_on,
     reference_scene,
 };
 use rat_rapier::{RapierBackend, RapierModel, RapierSettings};
@@ -279,12 +279,10 @@ fn the_same_seed_twice_is_bit_identical() {
 fn episodes(terrain: &str, starts: u64) -> (Vec<OpenLoopEpisode>, OpenLoopSummary) {
     let scene = reference_scene(Twin::Faithful, terrain).unwrap();
     let model = Arc::new(RapierModel::new(&scene, RapierSettings::default()).unwrap());
-    let eps: Vec<_> = (0..starts)
-        .map(|seed| {
-            let mut env = Env::new(RapierBackend::from_model(model.clone()), &scene);
-            open_loop_episode(&mut env, seed, 200).unwrap()
-        })
-        .collect();
+    let eps = episodes_on(&scene, starts, 200, || {
+        Ok::<_, rat_eval::EvalError>(RapierBackend::from_model(model.clone()))
+    })
+    .unwrap();
     let summary = OpenLoopSummary::of(terrain, &eps).unwrap();
     eprintln!("{}", summary.describe());
     (eps, summary)

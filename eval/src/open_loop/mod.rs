@@ -137,8 +137,25 @@ pub fn open_loop_episodes(
     rl_steps: u32,
 ) -> Result<Vec<OpenLoopEpisode>, EvalError> {
     let compiled = registry.compile(engine, scene)?;
+    episodes_on(scene, starts, rl_steps, || compiled.backend())
+}
+
+/// `starts` open-loop episodes (seeds `0..starts`) of `rl_steps` clusters on `scene`, each on a
+/// new simulation from `new_backend` (an engine's own constructor, for its tests).
+///
+/// # Errors
+/// [`EvalError`] from `new_backend` or an episode.
+pub fn episodes_on<B: PhysicsBackend, E: Into<EvalError>>(
+    scene: &CompiledScene,
+    starts: u64,
+    rl_steps: u32,
+    mut new_backend: impl FnMut() -> Result<B, E>,
+) -> Result<Vec<OpenLoopEpisode>, EvalError> {
     (0..starts)
-        .map(|seed| open_loop_episode(&mut compiled.env()?, seed, rl_steps))
+        .map(|seed| {
+            let mut env = Env::new(new_backend().map_err(Into::into)?, scene);
+            open_loop_episode(&mut env, seed, rl_steps)
+        })
         .collect()
 }
 
