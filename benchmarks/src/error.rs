@@ -275,6 +275,7 @@ impl BenchError {
                 | EvalError::UnknownPolicy { .. }
                 | EvalError::EmptyRunDirectory { .. }
                 | EvalError::Csv { .. }
+                | EvalError::Reference { .. }
                 | EvalError::Plot { .. } => 3,
                 e if e.is_engine_unavailable() => 4,
                 _ => 5,

@@ -779,6 +779,65 @@ fn every_bad_input_ends_in_a_clear_typed_error() {
         &["is a directory but not a training run"],
     ));
 
+    // The open-loop table.
+    let bad_ref = d.join("reference.json");
+    std::fs::write(&bad_ref, br#"{"runs": []}"#).unwrap();
+    for (name, args, code, needles) in [
+        (
+            "open-loop --starts 0",
+            vec!["open-loop", "--backends", "rapier", "--starts", "0"],
+            2,
+            vec!["--starts", "0 is outside the allowed range [1, 1000]"],
+        ),
+        (
+            "open-loop an unknown twin",
+            vec!["open-loop", "--backends", "rapier", "--twins", "stiff"],
+            2,
+            vec!["--twins", "unknown twin `stiff`", "faithful and rigid"],
+        ),
+        (
+            "open-loop a twin listed twice",
+            vec![
+                "open-loop",
+                "--backends",
+                "rapier",
+                "--twins",
+                "rigid,rigid",
+            ],
+            2,
+            vec!["--twins", "listed twice"],
+        ),
+        (
+            "open-loop a terrain listed twice",
+            vec![
+                "open-loop",
+                "--backends",
+                "rapier",
+                "--terrains",
+                "flat,flat",
+            ],
+            2,
+            vec!["--terrains", "listed twice"],
+        ),
+        (
+            "open-loop a reference without the published run",
+            vec![
+                "open-loop",
+                "--backends",
+                "rapier",
+                "--reference",
+                bad_ref.to_str().unwrap(),
+            ],
+            3,
+            vec![
+                "reference.json",
+                "no run of the published model under MuJoCo 3.17.0",
+            ],
+        ),
+    ] {
+        cases.push(case(name, &args, code, &needles));
+    }
+
     // Outputs.
     let file = d.join("a-file");
     std::fs::write(&file, b"x").unwrap();
