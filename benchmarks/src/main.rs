@@ -4,8 +4,8 @@
 use clap::{Parser, Subcommand};
 use rat_bench::BenchError;
 use rat_bench::cli::{
-    bench_step, conformance, curves, evaluate, gait, open_loop, replay, report, rollout, train,
-    transfer,
+    attribute, bench_step, conformance, curves, evaluate, gait, open_loop, replay, report, rollout,
+    train, transfer,
 };
 use rat_bench::error::ExitStatus;
 use std::io::Write;
@@ -45,6 +45,7 @@ enum Command {
     Replay(replay::ReplayArgs),
     Curves(curves::CurvesArgs),
     Transfer(transfer::TransferArgs),
+    Attribute(attribute::AttributeArgs),
     Conformance(conformance::ConformanceArgs),
     BenchStep(bench_step::BenchStepArgs),
     /// Write the generated MJCF of every shipped terrain (default: models/generated/mujoco/), for
@@ -68,6 +69,7 @@ fn run(command: Command) -> Result<(), BenchError> {
         Command::Replay(a) => replay::run(a),
         Command::Curves(a) => curves::run(a),
         Command::Transfer(a) => transfer::run(a),
+        Command::Attribute(a) => attribute::run(a),
         Command::Conformance(a) => conformance::run(a),
         Command::BenchStep(a) => bench_step::run(a),
         #[cfg(feature = "mujoco")]
@@ -140,6 +142,10 @@ mod tests {
         "gait",
         "curves",
         "transfer",
+        "attribute",
+        "--from",
+        "--to",
+        "--factors",
         "conformance",
         "bench-step",
         "--backend",

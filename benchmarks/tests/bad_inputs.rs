@@ -838,6 +838,83 @@ fn every_bad_input_ends_in_a_clear_typed_error() {
         cases.push(case(name, &args, code, &needles));
     }
 
+    // The gap attribution.
+    let attr = |extra: &[&'static str]| {
+        let mut v = vec![
+            "attribute",
+            "--policy",
+            "trot",
+            "--from",
+            "rapier",
+            "--to",
+            "rapier",
+            "--terrain",
+            "flat",
+        ];
+        v.extend_from_slice(extra);
+        v
+    };
+    for (name, args, code, needles) in [
+        (
+            "attribute an unknown factor",
+            attr(&["--factors", "solver"]),
+            2,
+            vec![
+                "--factors",
+                "unknown factor `solver`",
+                "engine, timestep, contact",
+            ],
+        ),
+        (
+            "attribute a factor listed twice",
+            attr(&["--factors", "engine,engine"]),
+            2,
+            vec!["--factors", "listed twice"],
+        ),
+        (
+            "attribute a sweep scale of 0",
+            attr(&["--sweep", "--scales", "0"]),
+            2,
+            vec!["--scales", "0 is outside [0.1, 10]"],
+        ),
+        (
+            "attribute a sweep scale that is not a number",
+            attr(&["--scales", "nan,x"]),
+            2,
+            vec!["--scales"],
+        ),
+        (
+            "attribute --episodes 0",
+            attr(&["--episodes", "0"]),
+            2,
+            vec!["--episodes", "0 is outside the allowed range"],
+        ),
+        (
+            "attribute two equal configurations",
+            attr(&["--episodes", "1", "--rl-steps", "2"]),
+            2,
+            vec!["nothing to attribute"],
+        ),
+        (
+            "attribute an unknown engine",
+            vec![
+                "attribute",
+                "--policy",
+                "trot",
+                "--from",
+                "rapier",
+                "--to",
+                "ode",
+                "--terrain",
+                "flat",
+            ],
+            2,
+            vec!["ode"],
+        ),
+    ] {
+        cases.push(case(name, &args, code, &needles));
+    }
+
     // Outputs.
     let file = d.join("a-file");
     std::fs::write(&file, b"x").unwrap();

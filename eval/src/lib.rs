@@ -47,11 +47,12 @@
 //! Modules: [`policy`] (what is evaluated), [`evaluate`], [`stats`], [`crossing`], [`gait`],
 //! [`rollout`] (one timed episode, the step benchmark), [`posture`] (clearance and posture
 //! figures), [`open_loop`] (the open-loop trot with the authors' reference harness's definitions), [`jobs`] (the parallel runner),
-//! [`transfer`], [`conformance`], [`report`] (the main job), [`curves`] (training curves),
+//! [`transfer`], [`attribute`] (sim-to-sim gap attribution), [`conformance`], [`report`] (the main job), [`curves`] (training curves),
 //! [`replay`] (recorded rollouts on several engines as a self-contained 3D page),
 //! [`render`] (Markdown and SVG), [`registry`], [`error`].
 #![warn(missing_docs)]
 
+pub mod attribute;
 pub mod conformance;
 pub mod crossing;
 pub mod curves;

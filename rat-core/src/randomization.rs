@@ -199,8 +199,12 @@ impl DomainRandomization {
         Ok(())
     }
 
-    /// `base` with the factors applied.
-    fn perturbed(&self, base: &Scene, mass: f64, friction: f64, kp: f64, torque: f64) -> Scene {
+    /// `base` with the factors applied, as a sample with these values would have them: every
+    /// mass (and the faithful links' inertias) times `mass`, every sliding friction coefficient of
+    /// robot and terrain times `friction`, the servos' position gains times `kp` and their torque
+    /// limit times `torque`. The result is not validated (see [`sample`](Self::sample)); the
+    /// ranges of `self` play no part.
+    pub fn perturbed(&self, base: &Scene, mass: f64, friction: f64, kp: f64, torque: f64) -> Scene {
         let mut scene = base.clone();
         let r = &mut scene.robot;
         for p in &mut r.trunk.parts {

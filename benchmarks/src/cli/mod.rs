@@ -10,6 +10,7 @@
 //! and the field. A policy file brings the env spec it was trained in: `--env` applies to the
 //! open-loop trot and to training.
 
+pub mod attribute;
 pub mod bench_step;
 pub mod conformance;
 pub mod curves;
