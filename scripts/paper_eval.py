@@ -17,6 +17,10 @@ For each finished run (its `<terrain>_s<seed>.json` summary is written):
 Per terrain the shipped policy is the seed whose chosen checkpoint scored best on the selection
 seeds (same order). Writes OUT_DIR/eval.json (everything) and OUT_DIR/eval.md (tables); the raw
 `rat-bench evaluate --json` outputs are cached in RUNS_DIR/eval/.
+
+PAPER_EVAL_ARGS (optional, split on spaces) is passed to every `rat-bench evaluate`, e.g. the
+faithful twin's specs: `PAPER_EVAL_ARGS="--robot models/robot/rat-faithful.toml --env
+models/env-faithful.toml"` (reports/paper-faithful/). EVAL_THREADS sets `--threads` (1).
 """
 import glob
 import json
@@ -28,13 +32,14 @@ import sys
 SELECT_FIRST, SELECT_N = 1000, 10
 REPORT_N = 30
 THREADS = os.environ.get("EVAL_THREADS", "1")
+EXTRA = os.environ.get("PAPER_EVAL_ARGS", "").split()
 
 
 def evaluate(bench, terrain, args, cache, first_seed, episodes):
     if os.path.exists(cache):
         return json.load(open(cache))
     cmd = [bench, "evaluate", "--backend", "mujoco", "--terrain", terrain, "--episodes",
-           str(episodes), "--first-seed", str(first_seed), "--threads", THREADS, "--json", *args]
+           str(episodes), "--first-seed", str(first_seed), "--threads", THREADS, "--json", *EXTRA, *args]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     rows = json.loads(out)
     json.dump(rows, open(cache, "w"))
