@@ -47,7 +47,7 @@ pub mod names;
 
 pub use backend::{MujocoBackend, MujocoSnapshot};
 pub use engine::MujocoEngine;
-pub use mjcf::{TOUCH_SITE_SCALE, mjcf};
+pub use mjcf::{TOUCH_SITE_SCALE, contact, mjcf};
 pub use model::MujocoModel;
 pub use mujoco_rs;
 

@@ -24,7 +24,8 @@
 //! - Contacts only between robot and terrain: robot geoms have `contype=1 conaffinity=2`, terrain
 //!   geoms `contype=2 conaffinity=1`, robot parts that do not collide `0 0`. Friction per geom from
 //!   the spec; MuJoCo combines a pair with the element-wise maximum, the spec's
-//!   [`Friction::combine`](rat_core::spec::Friction::combine) rule. `condim="3"` as in the
+//!   [`Friction::combine`](rat_core::spec::Friction::combine) rule (another rule of the spec's
+//!   contact model is planned, [`contact`]). `condim="3"` as in the
 //!   authors' model: sliding friction only, so the spec's torsional and rolling coefficients are
 //!   written but inactive.
 //! - The terrain: an infinite ground plane at `z = 0` plus boxes and cylinders (axis along local
@@ -41,6 +42,7 @@ use rat_core::scene::CompiledScene;
 use rat_core::spec::{Friction, Integrator, TerrainShape, TerrainSpec};
 use std::fmt::Write;
 
+pub mod contact;
 mod tendon;
 use tendon::{solimp, solref, write_tendons};
 
@@ -451,11 +453,13 @@ pub fn mjcf(scene: &CompiledScene) -> Result<String, BackendError> {
         out,
         r#"  <compiler angle="radian" eulerseq="XYZ" inertiafromgeom="false" autolimits="false"/>"#
     );
+    let c = contact::compile(scene.robot().contact.model, model.timestep_s);
+    let (cone, noslip) = (c.cone, c.noslip_iterations);
     match &model.dynamics {
         None => {
             let _ = writeln!(
                 out,
-                r#"  <option timestep="{}" gravity="0 0 {}" integrator="implicitfast" cone="elliptic" noslip_iterations="5"/>"#,
+                r#"  <option timestep="{}" gravity="0 0 {}" integrator="implicitfast" cone="{cone}" noslip_iterations="{noslip}"/>"#,
                 num(model.timestep_s),
                 num(-model.gravity_mps2)
             );
@@ -468,19 +472,28 @@ pub fn mjcf(scene: &CompiledScene) -> Result<String, BackendError> {
             check_finite("impratio", &[d.impratio])?;
             let _ = writeln!(
                 out,
-                r#"  <option timestep="{}" gravity="0 0 {}" integrator="{integrator}" cone="elliptic" impratio="{}" noslip_iterations="5"/>"#,
+                r#"  <option timestep="{}" gravity="0 0 {}" integrator="{integrator}" cone="{cone}" impratio="{}" noslip_iterations="{noslip}"/>"#,
                 num(model.timestep_s),
                 num(-model.gravity_mps2),
                 num(d.impratio),
             );
-            // Every contact of the scene gets the robot's softness (the authors' override).
-            let _ = writeln!(
-                out,
-                r#"  <default><geom solref="{}" solimp="{}"/></default>"#,
-                solref(&d.contact_softness),
-                solimp(&d.contact_softness)
-            );
+            if !c.replaces_faithful {
+                // Every contact of the scene gets the robot's softness (the authors' override).
+                let _ = writeln!(
+                    out,
+                    r#"  <default><geom solref="{}" solimp="{}"/></default>"#,
+                    solref(&d.contact_softness),
+                    solimp(&d.contact_softness)
+                );
+            }
         }
+    }
+    if let Some((sr, si)) = &c.softness {
+        // The spec's contact model, on every contact of the scene.
+        let _ = writeln!(
+            out,
+            r#"  <default><geom solref="{sr}" solimp="{si}"/></default>"#
+        );
     }
     let _ = writeln!(
         out,
@@ -491,7 +504,12 @@ pub fn mjcf(scene: &CompiledScene) -> Result<String, BackendError> {
         out,
         r#"    <light name="sun" pos="0 0 2" dir="0 0 -1" directional="true"/>"#
     );
-    write_terrain(&mut out, scene.terrain())?;
+    let planned = contact::plan_friction(model, scene.terrain(), scene.robot().friction_combine())?;
+    let (model, terrain) = match &planned {
+        Some((r, t)) => (r, t),
+        None => (model, scene.terrain()),
+    };
+    write_terrain(&mut out, terrain)?;
     write_body(&mut out, model, 0, 2)?;
     let _ = writeln!(out, "  </worldbody>");
     write_tendons(&mut out, model)?;

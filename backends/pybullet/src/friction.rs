@@ -19,7 +19,7 @@
 //! fails instead of silently simulating another friction. Robot-robot pairs do not occur
 //! (self-collision is off).
 
-use rat_core::spec::Friction;
+use rat_core::spec::{Friction, FrictionCombine};
 
 /// Per-object friction values as Bullet takes them (`changeDynamics(lateralFriction,
 /// spinningFriction, rollingFriction)`); sliding is dimensionless, spinning and rolling in m.
@@ -63,15 +63,32 @@ fn close(a: f64, b: f64) -> bool {
 /// # Errors
 /// A message naming the pair that Bullet's product rule cannot represent, or an empty side.
 pub fn plan(robot: &[Friction], terrain: &[Friction]) -> Result<FrictionPlan, String> {
+    plan_with(robot, terrain, Friction::COMBINE)
+}
+
+/// Values such that Bullet's combination of every robot/terrain pair equals
+/// `robot[i].combine_with(terrain[j], rule)` (the same construction as [`plan`]; the product
+/// rule, `Multiply`, always has a plan for sliding friction).
+///
+/// # Errors
+/// A message naming the pair that Bullet's product rule cannot represent, or an empty side.
+pub fn plan_with(
+    robot: &[Friction],
+    terrain: &[Friction],
+    rule: FrictionCombine,
+) -> Result<FrictionPlan, String> {
     let (Some(r0), Some(t0)) = (robot.first(), terrain.first()) else {
         return Err("friction plan needs at least one robot and one terrain friction".into());
     };
-    let want = |i: usize, j: usize| robot[i].combine(terrain[j]);
-    // Sliding: t'_0 = 1, r'_i = max(r_i, t_0), t'_j = max(r_0, t_j) / r'_0.
-    let robot_lat: Vec<f64> = robot.iter().map(|r| r.combine(*t0).sliding).collect();
+    let want = |i: usize, j: usize| robot[i].combine_with(terrain[j], rule);
+    // Sliding: t'_0 = 1, r'_i = rule(r_i, t_0), t'_j = rule(r_0, t_j) / r'_0.
+    let robot_lat: Vec<f64> = robot
+        .iter()
+        .map(|r| r.combine_with(*t0, rule).sliding)
+        .collect();
     let terrain_lat: Vec<f64> = terrain
         .iter()
-        .map(|t| r0.combine(*t).sliding / robot_lat[0])
+        .map(|t| r0.combine_with(*t, rule).sliding / robot_lat[0])
         .collect();
     if robot_lat
         .iter()
@@ -130,8 +147,11 @@ pub fn plan(robot: &[Friction], terrain: &[Friction]) -> Result<FrictionPlan, St
                 && close(got.rolling, w.rolling))
             {
                 return Err(format!(
-                    "Bullet's product rule cannot give robot friction {:?} on terrain friction {:?} the pair value {:?} (max rule); closest is {got:?}",
-                    robot[i], terrain[j], w
+                    "Bullet's product rule cannot give robot friction {:?} on terrain friction {:?} the pair value {:?} ({} rule); closest is {got:?}",
+                    robot[i],
+                    terrain[j],
+                    w,
+                    rule.name()
                 ));
             }
         }

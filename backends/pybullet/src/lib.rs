@@ -154,6 +154,7 @@
 mod backend;
 pub mod canonical;
 mod client;
+pub mod contact;
 mod engine;
 pub mod faithful;
 pub mod friction;

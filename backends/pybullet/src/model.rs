@@ -115,7 +115,19 @@ impl PyBulletModel {
     ) -> Result<PyBulletModel, BackendError> {
         options.validate()?;
         let model = scene.model();
-        let faithful = crate::faithful::compile(model)?;
+        let mut faithful = crate::faithful::compile(model)?;
+        let mut options = options;
+        if let Some(c) = crate::contact::model_compliance(
+            scene.robot().contact.model,
+            model.total_mass_kg() / 4.0,
+        )? {
+            // The spec's contact model replaces the faithful twin's mapped softness; options that
+            // set their own compliance (measurements) still win.
+            if let Some(f) = faithful.as_mut() {
+                f.contact = None;
+            }
+            options.contact_compliance = options.contact_compliance.or(c);
+        }
         if faithful.is_some() && options.servo == ServoMode::ImplicitPd {
             return Err(BackendError::Unsupported {
                 backend: BACKEND.into(),
@@ -159,8 +171,12 @@ impl PyBulletModel {
                 .iter()
                 .map(|o| o.friction_or(terrain.friction)),
         );
-        let plan = friction::plan(&robot_classes, &terrain_frictions)
-            .map_err(|e| build_err(format!("terrain `{}`: {e}", terrain.name)))?;
+        let plan = friction::plan_with(
+            &robot_classes,
+            &terrain_frictions,
+            scene.robot().friction_combine(),
+        )
+        .map_err(|e| build_err(format!("terrain `{}`: {e}", terrain.name)))?;
         let obstacles = terrain
             .obstacles
             .iter()

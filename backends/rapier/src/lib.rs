@@ -34,6 +34,7 @@ pub use rapier3d_f64 as rapier;
 
 mod backend;
 mod canonical;
+pub mod contact;
 mod convert;
 mod engine;
 mod faithful;

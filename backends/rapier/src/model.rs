@@ -77,8 +77,13 @@ impl RapierModel {
         settings: RapierSettings,
     ) -> Result<RapierModel, BackendError> {
         settings.validate()?;
-        let (world, robot) =
-            scene::build(scene.model(), scene.terrain(), &settings).map_err(build_err)?;
+        let (world, robot) = scene::build(
+            scene.model(),
+            scene.terrain(),
+            scene.robot().contact.model,
+            &settings,
+        )
+        .map_err(build_err)?;
         Ok(RapierModel::assemble(
             scene,
             settings,

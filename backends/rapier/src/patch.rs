@@ -64,7 +64,8 @@ impl RapierModel {
         scene: &CompiledScene,
     ) -> Option<Result<RapierModel, BackendError>> {
         if !(same_structure(self.scene.model(), scene.model())
-            && same_terrain(self.scene.terrain(), scene.terrain()))
+            && same_terrain(self.scene.terrain(), scene.terrain())
+            && self.scene.robot().contact.model == scene.robot().contact.model)
         {
             return None;
         }

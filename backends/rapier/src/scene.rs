@@ -10,8 +10,10 @@
 //!   only consistent when the two coincide. Leg bodies keep the model's frames (origin on the joint
 //!   axis).
 //! - Robot colliders collide with the terrain only; terrain colliders are a half-space `z <= 0`,
-//!   boxes and cylinders. Every collider uses the friction combine rule `Max`, so a contact's
-//!   friction is the larger of its two colliders' coefficients, MuJoCo's rule.
+//!   boxes and cylinders. Every collider uses the friction combine rule of the spec's contact
+//!   model (`Max` without one, so a contact's friction is the larger of its two colliders'
+//!   coefficients, MuJoCo's rule); the model's normal contact sets the contact softness
+//!   ([`crate::contact`]).
 
 use crate::convert::{real, rotation, vector};
 use crate::faithful::{self, PassiveSlot, TendonSlot};
@@ -22,7 +24,7 @@ use crate::settings::RapierSettings;
 use rat_core::leg::NUM_JOINTS;
 use rat_core::model::{GeomModel, GeomShape, RobotModel};
 use rat_core::nalgebra::{UnitQuaternion, Vector3};
-use rat_core::spec::{TerrainShape, TerrainSpec};
+use rat_core::spec::{ContactModel, Preset, TerrainShape, TerrainSpec};
 
 /// Collision group of every robot collider.
 pub(crate) const ROBOT: Group = Group::GROUP_1;
@@ -107,10 +109,14 @@ pub(crate) fn integration_parameters(dt: f64, s: &RapierSettings) -> Integration
 }
 
 /// Adds the terrain's colliders, returning them with their names (the ground first).
-fn add_terrain(world: &mut PhysicsWorld, terrain: &TerrainSpec) -> Vec<(ColliderHandle, String)> {
+fn add_terrain(
+    world: &mut PhysicsWorld,
+    terrain: &TerrainSpec,
+    rule: CoefficientCombineRule,
+) -> Vec<(ColliderHandle, String)> {
     let ground = ColliderBuilder::halfspace(Unit::new_unchecked(Vector::Z))
         .friction(real(terrain.friction.sliding))
-        .friction_combine_rule(CoefficientCombineRule::Max)
+        .friction_combine_rule(rule)
         .collision_groups(terrain_groups());
     let mut names = vec![(world.colliders.insert(ground), "ground".to_string())];
     for o in &terrain.obstacles {
@@ -139,7 +145,7 @@ fn add_terrain(world: &mut PhysicsWorld, terrain: &TerrainSpec) -> Vec<(Collider
         let c = builder
             .position(pose(&Vector3::from(o.position_m), &rot))
             .friction(real(o.friction_or(terrain.friction).sliding))
-            .friction_combine_rule(CoefficientCombineRule::Max)
+            .friction_combine_rule(rule)
             .collision_groups(terrain_groups());
         names.push((world.colliders.insert(c), o.name.clone()));
     }
@@ -254,13 +260,15 @@ pub(crate) fn joint_anchor(model: &RobotModel, j: usize) -> Vector3<f64> {
     model.bodies[jm.child].position_in_parent - frame_offset(model, jm.parent)
 }
 
-/// Builds the world with the robot at zero joint angles, trunk frame at the origin.
+/// Builds the world with the robot at zero joint angles, trunk frame at the origin, under the
+/// spec's contact model `contact` (`None`: the settings' contact, or the faithful twin's).
 ///
 /// # Errors
 /// A message when Rapier refuses the kinematic tree (a joint that would close a loop).
 pub(crate) fn build(
     model: &RobotModel,
     terrain: &TerrainSpec,
+    contact: Option<ContactModel>,
     s: &RapierSettings,
 ) -> Result<(PhysicsWorld, RobotHandles), String> {
     let mut world = PhysicsWorld::new();
@@ -277,7 +285,22 @@ pub(crate) fn build(
         world.integration_parameters.contact_softness =
             SpringCoefficients::new(real(hz), real(zeta));
     }
-    let mut collider_names = add_terrain(&mut world, terrain);
+    match contact {
+        None => {}
+        // Rapier's own defaults: the settings' contact, also for the faithful twin.
+        Some(ContactModel::Preset(Preset::Rapier)) => {
+            world.integration_parameters = integration_parameters(model.timestep_s, s);
+        }
+        Some(m) => {
+            let h = model.timestep_s / s.substeps as f64;
+            let (hz, zeta) = crate::contact::softness(&m.parameters().normal, h);
+            let spring = SpringCoefficients::new(real(hz), real(zeta));
+            world.integration_parameters.static_contact_softness = spring;
+            world.integration_parameters.contact_softness = spring;
+        }
+    }
+    let rule = crate::contact::combine_rule(crate::contact::model_combine(contact));
+    let mut collider_names = add_terrain(&mut world, terrain, rule);
     let terrain_colliders = collider_names.iter().map(|(h, _)| *h).collect();
     let mut geom_colliders = vec![];
 
@@ -307,7 +330,7 @@ pub(crate) fn build(
         for (k, g) in b.geoms.iter().enumerate().filter(|(_, g)| g.collide) {
             let c = collider_of(g, &offset(i))
                 .friction(real(g.friction.sliding))
-                .friction_combine_rule(CoefficientCombineRule::Max)
+                .friction_combine_rule(rule)
                 .collision_groups(robot_groups());
             let ch = world
                 .colliders

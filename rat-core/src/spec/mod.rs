@@ -9,12 +9,17 @@
 //! left, `z` up. Units are SI throughout: metres, kilograms, seconds, radians (fields ending in
 //! `_deg` are degrees, converted when compiled).
 
+mod contact;
 mod env;
 mod faithful;
 mod gait;
 mod robot;
 mod terrain;
 
+pub use contact::{
+    BULLET_DEFAULT_ERP, ContactModel, ContactParameters, FrictionCone,
+    MUJOCO_DEFAULT_SOLREF_SOLIMP, NormalContact, Preset,
+};
 pub use env::{
     ActionSpace, CurveSpec, CurveTiming, CurvesSpec, EnvSpec, EpisodeSpec, ImuNoiseSpec,
     InitNoiseSpec, MAX_IMU_LATENCY_STEPS, ObservedAction, RewardSpec, TiltPivot, VelocityFrame,

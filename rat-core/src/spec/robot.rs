@@ -1,3 +1,4 @@
+use super::contact::ContactModel;
 use super::faithful::FaithfulSpec;
 use super::{check_finite3, check_non_negative, check_positive, parse_toml, read_file};
 use crate::error::SpecError;
@@ -158,10 +159,19 @@ pub struct ServoSpec {
     pub armature_kgm2: f64,
 }
 
-/// Contact parameters. Pair friction follows MuJoCo's rule: the larger of the two geoms' values.
+/// Contact parameters. Pair friction follows MuJoCo's rule, the larger of the two geoms' values,
+/// unless [`model`](Self::model) names another rule.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContactSpec {
+    /// The engine-neutral contact model (`[contact.model]`); absent: each engine's own contact,
+    /// as before the model existed (the faithful twin: its `faithful.contact_softness`).
+    #[serde(
+        default,
+        with = "super::contact::serde_model",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub model: Option<ContactModel>,
     /// Foot capsule radius (m).
     pub foot_radius_m: f64,
     /// Foot friction.
@@ -185,12 +195,20 @@ pub struct Friction {
     pub rolling: f64,
 }
 
-/// How the friction of a contact pair follows from the frictions of its two geoms.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// How the friction of a contact pair follows from the frictions of its two geoms (each backend
+/// says which it does natively and which it plans).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum FrictionCombine {
     /// The element-wise maximum: MuJoCo's rule, Rapier's `CoefficientCombineRule::Max`; PyBullet's
     /// product rule is made to give it (see `rat-pybullet`'s friction planning).
     Max,
+    /// The element-wise minimum (Rapier's `Min`).
+    Min,
+    /// The product (Bullet's rule for sliding friction, Rapier's `Multiply`).
+    Multiply,
+    /// The mean (Rapier's default, `Average`).
+    Average,
 }
 
 impl FrictionCombine {
@@ -198,6 +216,19 @@ impl FrictionCombine {
     pub fn apply(self, a: f64, b: f64) -> f64 {
         match self {
             FrictionCombine::Max => a.max(b),
+            FrictionCombine::Min => a.min(b),
+            FrictionCombine::Multiply => a * b,
+            FrictionCombine::Average => 0.5 * (a + b),
+        }
+    }
+
+    /// The lowercase name used in TOML.
+    pub fn name(self) -> &'static str {
+        match self {
+            FrictionCombine::Max => "max",
+            FrictionCombine::Min => "min",
+            FrictionCombine::Multiply => "multiply",
+            FrictionCombine::Average => "average",
         }
     }
 }
@@ -215,9 +246,13 @@ impl Friction {
         }
     }
 
-    /// The friction of a contact pair under the specs' rule, [`Friction::COMBINE`].
+    /// The friction of a contact pair under the specs' default rule, [`Friction::COMBINE`].
     pub fn combine(self, other: Friction) -> Friction {
-        let rule = Friction::COMBINE;
+        self.combine_with(other, Friction::COMBINE)
+    }
+
+    /// The friction of a contact pair under `rule`, element-wise.
+    pub fn combine_with(self, other: Friction, rule: FrictionCombine) -> Friction {
         Friction {
             sliding: rule.apply(self.sliding, other.sliding),
             torsional: rule.apply(self.torsional, other.torsional),
@@ -245,6 +280,26 @@ pub(crate) fn robot_text_faithful() -> &'static str {
 pub(crate) const SHIPPED_FAITHFUL: &str = include_str!("../../../models/robot/rat-faithful.toml");
 
 impl RobotSpec {
+    /// This spec with the contact model `model` (`None`: each engine's own contact), for callers
+    /// that vary the contact of a loaded spec.
+    ///
+    /// # Errors
+    /// [`SpecError::Invalid`] when `model` is out of range (see [`ContactModel::validate`]).
+    pub fn with_contact_model(mut self, model: Option<ContactModel>) -> Result<Self, SpecError> {
+        if let Some(m) = &model {
+            m.validate()?;
+        }
+        self.contact.model = model;
+        Ok(self)
+    }
+
+    /// The pair friction rule: the contact model's, or [`Friction::COMBINE`] without one.
+    pub fn friction_combine(&self) -> FrictionCombine {
+        self.contact
+            .model
+            .map_or(Friction::COMBINE, |m| m.parameters().combine)
+    }
+
     /// The shipped twin (`models/robot/rat.toml`, embedded at compile time; validated by tests).
     pub fn shipped() -> RobotSpec {
         RobotSpec::from_toml_str(SHIPPED_ROBOT, "models/robot/rat.toml")
@@ -437,6 +492,9 @@ impl RobotSpec {
         self.contact
             .body_friction
             .validate("contact.body_friction")?;
+        if let Some(m) = &self.contact.model {
+            m.validate()?;
+        }
         crate::limits::check_robot(self)
     }
 }
