@@ -25,6 +25,12 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
+mod contact;
+pub use contact::{
+    CONTACT_BODY_MASS_KG, ContactBody, ContactSceneKind, ContactSceneSpec, compare_contact,
+    default_normal,
+};
+
 /// A body dropped from rest in vacuum (no contact during the run).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FreeFallSpec {
@@ -114,6 +120,8 @@ pub enum CanonicalScene {
     Pendulum(PendulumSpec),
     /// Box sliding to rest on a slope.
     SlidingBox(SlidingBoxSpec),
+    /// A contact scene ([`ContactSceneSpec`]).
+    Contact(ContactSceneSpec),
 }
 
 /// The state of the scene's one dynamic body at a sample time (world frame, SI units).

@@ -5,7 +5,9 @@ use crate::NAME;
 use crate::backend::MujocoBackend;
 use crate::guard::{self, ffi, guarded};
 use mujoco_rs::prelude::*;
-use rat_core::canonical::{BodySample, CanonicalBackend, CanonicalScene};
+use rat_core::canonical::{
+    BodySample, CanonicalBackend, CanonicalScene, ContactBody, ContactSceneSpec,
+};
 use rat_core::error::BackendError;
 use rat_core::nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::sync::Arc;
@@ -35,6 +37,14 @@ pub fn canonical_mjcf(
             "timestep {timestep_s} s must be positive"
         )));
     }
+    if let CanonicalScene::Contact(c) = scene {
+        return Ok(contact_mjcf(
+            c,
+            gravity_mps2,
+            timestep_s,
+            crate::contact::IMPEDANCE,
+        ));
+    }
     let head = format!(
         "<mujoco model=\"canonical\">\n  <option timestep=\"{timestep_s}\" gravity=\"0 0 {}\" integrator=\"implicitfast\" cone=\"elliptic\" noslip_iterations=\"5\"/>\n  <worldbody>\n",
         -gravity_mps2
@@ -51,6 +61,7 @@ pub fn canonical_mjcf(
             "    <body name=\"body\" pos=\"0 0 {}\">\n      <joint name=\"hinge\" type=\"hinge\" axis=\"0 1 0\" damping=\"0\" armature=\"0\"/>\n      <geom type=\"sphere\" size=\"{}\" pos=\"0 0 {}\" mass=\"{}\" contype=\"0\" conaffinity=\"0\"/>\n    </body>\n",
             p.pivot_height_m, p.bob_radius_m, -p.length_m, p.mass_kg
         ),
+        CanonicalScene::Contact(_) => String::new(),
         CanonicalScene::SlidingBox(b) => {
             let q = b.orientation();
             // The slope: a large slab whose top face passes through (0, 0, 1).
@@ -75,6 +86,62 @@ pub fn canonical_mjcf(
         }
     };
     Ok(format!("{head}{body}  </worldbody>\n</mujoco>\n"))
+}
+
+/// The MJCF text of a contact scene: the scene's normal contact as `solref`/`solimp` on every
+/// geom ([`crate::contact::solref_solimp`]), the robot's solver options.
+fn contact_mjcf(c: &ContactSceneSpec, gravity_mps2: f64, dt: f64, impedance: f64) -> String {
+    let (sr, si) = crate::contact::solref_solimp_with(&c.normal, dt, impedance);
+    let join = |v: &[f64]| {
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let q = quat(&c.orientation());
+    let thick = 0.05;
+    let g = c.normal() * -thick;
+    let mu = c.friction;
+    let mut out = format!(
+        "<mujoco model=\"contact\">\n  <option timestep=\"{dt}\" gravity=\"0 0 {}\" integrator=\"implicitfast\" cone=\"elliptic\" noslip_iterations=\"5\"/>\n  <default><geom solref=\"{}\" solimp=\"{}\" friction=\"{mu} 0 0\"/></default>\n  <worldbody>\n    <geom name=\"ground\" type=\"box\" size=\"5 5 {thick}\" pos=\"{} {} {}\" quat=\"{q}\"/>\n",
+        -gravity_mps2 * c.gravity_scale,
+        join(&sr),
+        join(&si),
+        g.x,
+        g.y,
+        g.z
+    );
+    if c.step_height_m > 0.0 {
+        let h = c.step_height_m / 2.0;
+        out += &format!(
+            "    <geom name=\"step\" type=\"box\" size=\"0.5 0.5 {h}\" pos=\"{} 0 {h}\"/>\n",
+            c.step_x_m + 0.5
+        );
+    }
+    let geom = match c.body {
+        ContactBody::Sphere { radius_m } => format!("type=\"sphere\" size=\"{radius_m}\""),
+        ContactBody::Box {
+            half_extents_m: [x, y, z],
+        } => {
+            format!("type=\"box\" size=\"{x} {y} {z}\"")
+        }
+        ContactBody::CapsuleX {
+            radius_m,
+            half_length_m,
+        } => format!(
+            "type=\"capsule\" size=\"{radius_m} {half_length_m}\" quat=\"{}\"",
+            quat(&UnitQuaternion::from_axis_angle(
+                &Vector3::y_axis(),
+                std::f64::consts::FRAC_PI_2
+            ))
+        ),
+    };
+    let [x, y, z] = c.position_m;
+    out += &format!(
+        "    <body name=\"body\" pos=\"{x} {y} {z}\" quat=\"{q}\">\n      <freejoint name=\"free\"/>\n      <geom {geom} mass=\"{}\"/>\n    </body>\n  </worldbody>\n</mujoco>\n",
+        c.mass_kg
+    );
+    out
 }
 
 fn sample(scene: &CanonicalScene, d: &MjData<Arc<MjModel>>) -> BodySample {
@@ -119,11 +186,38 @@ impl CanonicalBackend for MujocoBackend {
         duration_s: f64,
     ) -> Result<Vec<BodySample>, BackendError> {
         rat_core::canonical::check_simulate_arguments(NAME, gravity_mps2, timestep_s, duration_s)?;
+        let xml = canonical_mjcf(scene, gravity_mps2, timestep_s)?;
+        run(scene, &xml, timestep_s, duration_s)
+    }
+}
+
+/// A contact scene with the compliant contact's impedance `impedance` (the calibration's knob,
+/// [`crate::contact::IMPEDANCE`]), as [`CanonicalBackend::simulate`] runs it.
+///
+/// # Errors
+/// As [`CanonicalBackend::simulate`].
+pub fn simulate_contact_with(
+    c: &ContactSceneSpec,
+    gravity_mps2: f64,
+    timestep_s: f64,
+    impedance: f64,
+) -> Result<Vec<BodySample>, BackendError> {
+    rat_core::canonical::check_simulate_arguments(NAME, gravity_mps2, timestep_s, c.duration_s)?;
+    let xml = contact_mjcf(c, gravity_mps2, timestep_s, impedance);
+    run(&CanonicalScene::Contact(*c), &xml, timestep_s, c.duration_s)
+}
+
+fn run(
+    scene: &CanonicalScene,
+    xml: &str,
+    timestep_s: f64,
+    duration_s: f64,
+) -> Result<Vec<BodySample>, BackendError> {
+    {
         crate::check_runtime()?;
         guard::install();
-        let xml = canonical_mjcf(scene, gravity_mps2, timestep_s)?;
         let model = Arc::new(
-            MjModel::from_xml_string(&xml)
+            MjModel::from_xml_string(xml)
                 .map_err(|e| build_err(format!("MuJoCo rejected the scene: {e}")))?,
         );
         let mut data = MjData::try_new(model.clone())
@@ -134,6 +228,7 @@ impl CanonicalBackend for MujocoBackend {
                 let v = b.downhill() * b.initial_speed_mps;
                 data.qvel_mut()[..3].copy_from_slice(&[v.x, v.y, v.z]);
             }
+            CanonicalScene::Contact(c) => data.qvel_mut()[..3].copy_from_slice(&c.velocity_mps),
             CanonicalScene::FreeFall(_) => {}
         }
         let m: *const mujoco_rs::mujoco_c::mjModel = model.ffi();

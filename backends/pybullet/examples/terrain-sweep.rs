@@ -40,6 +40,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 options.contact_compliance = Some(ContactCompliance {
                     stiffness_n_per_m: k.parse()?,
                     damping_ns_per_m: c.parse()?,
+                    restitution: 0.0,
                 });
             }
             "--robot" => {

@@ -5,11 +5,14 @@
 
 use crate::backend::{PyBulletBackend, PyBulletOptions, configure_engine};
 use crate::client::{Client, engine_err};
+use crate::contact::Calibration;
 use crate::python::{BACKEND, with_python};
 use crate::stdio::with_c_stdout_on_stderr;
 use pyo3::prelude::*;
 use pyo3::types::PyModule;
-use rat_core::canonical::{BodySample, CanonicalBackend, CanonicalScene};
+use rat_core::canonical::{
+    BodySample, CanonicalBackend, CanonicalScene, ContactBody, ContactSceneSpec,
+};
 use rat_core::error::{BackendError, DivergenceReason};
 use rat_core::nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::ffi::CString;
@@ -40,6 +43,36 @@ def run(p, cid, kind, a, g, dt, n):
         p.changeDynamics(body, 0, jointDamping=0, physicsClientId=cid)
         p.resetJointState(body, 0, a["initial_angle_rad"], 0, physicsClientId=cid)
         link = 0
+    elif kind == "contact":
+        import math
+        s = math.radians(a["slope_deg"])
+        q = p.getQuaternionFromEuler([0, s, 0])
+        n_ = [math.sin(s), 0, math.cos(s)]
+        thick = 0.05
+        slab = p.createCollisionShape(p.GEOM_BOX, halfExtents=[5, 5, thick], physicsClientId=cid)
+        ground = p.createMultiBody(0, slab, basePosition=[-thick * n_[0], 0, -thick * n_[2]], baseOrientation=q, physicsClientId=cid)
+        p.changeDynamics(ground, -1, lateralFriction=1.0, spinningFriction=0, rollingFriction=0, physicsClientId=cid)
+        if a["step_h"] > 0:
+            h = a["step_h"] / 2
+            box = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.5, 0.5, h], physicsClientId=cid)
+            step = p.createMultiBody(0, box, basePosition=[a["step_x"] + 0.5, 0, h], physicsClientId=cid)
+            p.changeDynamics(step, -1, lateralFriction=1.0, spinningFriction=0, rollingFriction=0, physicsClientId=cid)
+        d = a["dims"]
+        if a["shape"] == "sphere":
+            shape = p.createCollisionShape(p.GEOM_SPHERE, radius=d[0], physicsClientId=cid)
+        elif a["shape"] == "box":
+            shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=d, physicsClientId=cid)
+        else:
+            shape = p.createCollisionShape(p.GEOM_CAPSULE, radius=d[0], height=2 * d[1],
+                collisionFrameOrientation=p.getQuaternionFromEuler([0, math.pi / 2, 0]), physicsClientId=cid)
+        body = p.createMultiBody(a["mass"], shape, basePosition=a["pos"], baseOrientation=q, physicsClientId=cid)
+        p.changeDynamics(body, -1, lateralFriction=a["mu"], spinningFriction=0, rollingFriction=0, physicsClientId=cid)
+        if a["stiffness"] is not None:
+            p.changeDynamics(body, -1, contactStiffness=a["stiffness"], contactDamping=a["damping"], physicsClientId=cid)
+        if a["restitution"] > 0:
+            p.changeDynamics(body, -1, restitution=a["restitution"], physicsClientId=cid)
+            p.changeDynamics(ground, -1, restitution=1.0, physicsClientId=cid)
+        p.resetBaseVelocity(body, a["vel"], [0, 0, 0], physicsClientId=cid)
     else:
         import math
         s = math.radians(a["slope_deg"])
@@ -79,6 +112,40 @@ fn build_err(message: String) -> BackendError {
     }
 }
 
+/// The arguments of a contact scene for the Python builder: the scene's normal contact as the
+/// body's `contactStiffness`/`contactDamping` with the body's mass as the effective mass
+/// ([`crate::contact::compliance`]; `None`: Bullet's rigid contact), the pair friction on the body
+/// (the ground and the step carry 1: Bullet multiplies).
+///
+/// # Errors
+/// [`BackendError::Unsupported`] for a rigid contact with another error reduction than Bullet's.
+fn contact_args(c: &ContactSceneSpec, h: f64, cal: &Calibration) -> Result<String, BackendError> {
+    let compliance = crate::contact::compliance_with(&c.normal, c.mass_kg, h, cal)?;
+    let (shape, dims) = match c.body {
+        ContactBody::Sphere { radius_m } => ("sphere", vec![radius_m]),
+        ContactBody::Box { half_extents_m } => ("box", half_extents_m.to_vec()),
+        ContactBody::CapsuleX {
+            radius_m,
+            half_length_m,
+        } => ("capsule", vec![radius_m, half_length_m]),
+    };
+    Ok(serde_json::json!({
+        "shape": shape,
+        "dims": dims,
+        "mass": c.mass_kg,
+        "mu": c.friction,
+        "slope_deg": c.slope_deg,
+        "step_h": c.step_height_m,
+        "step_x": c.step_x_m,
+        "pos": c.position_m,
+        "vel": c.velocity_mps,
+        "stiffness": compliance.map(|k| k.stiffness_n_per_m),
+        "damping": compliance.map(|k| k.damping_ns_per_m),
+        "restitution": compliance.map_or(0.0, |k| k.restitution),
+    })
+    .to_string())
+}
+
 impl CanonicalBackend for PyBulletBackend {
     fn engine_name() -> &'static str {
         BACKEND
@@ -96,7 +163,51 @@ impl CanonicalBackend for PyBulletBackend {
             timestep_s,
             duration_s,
         )?;
+        run(
+            scene,
+            gravity_mps2,
+            timestep_s,
+            duration_s,
+            &crate::contact::CALIBRATION,
+        )
+    }
+}
+
+/// A contact scene under the calibration `cal` (the fit's knobs), as
+/// [`CanonicalBackend::simulate`] runs it with [`crate::contact::CALIBRATION`].
+///
+/// # Errors
+/// As [`CanonicalBackend::simulate`].
+pub fn simulate_contact_with(
+    c: &ContactSceneSpec,
+    gravity_mps2: f64,
+    timestep_s: f64,
+    cal: &Calibration,
+) -> Result<Vec<BodySample>, BackendError> {
+    rat_core::canonical::check_simulate_arguments(BACKEND, gravity_mps2, timestep_s, c.duration_s)?;
+    run(
+        &CanonicalScene::Contact(*c),
+        gravity_mps2,
+        timestep_s,
+        c.duration_s,
+        cal,
+    )
+}
+
+fn run(
+    scene: &CanonicalScene,
+    gravity_mps2: f64,
+    timestep_s: f64,
+    duration_s: f64,
+    cal: &Calibration,
+) -> Result<Vec<BodySample>, BackendError> {
+    {
+        let mut gravity_mps2 = gravity_mps2;
         let (kind, args) = match scene {
+            CanonicalScene::Contact(c) => {
+                gravity_mps2 *= c.gravity_scale;
+                ("contact", Ok(contact_args(c, timestep_s, cal)?))
+            }
             CanonicalScene::FreeFall(s) => ("free_fall", serde_json::to_string(s)),
             CanonicalScene::Pendulum(s) => ("pendulum", serde_json::to_string(s)),
             CanonicalScene::SlidingBox(s) => ("sliding_box", serde_json::to_string(s)),

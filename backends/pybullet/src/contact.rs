@@ -3,7 +3,9 @@
 //!
 //! Mapping (the calibration of this engine, [`compliance`]):
 //! - a compliant contact `(f, zeta)`, `omega = 2 pi f`, becomes Bullet's spring-damper contact
-//!   `K = m_eff omega^2` (N/m), `B = 2 zeta m_eff omega` (N s/m) on every robot link, with the
+//!   `K = m_eff omega^2` (N/m), `B = 2 zeta m_eff omega` (N s/m) and a restitution coefficient
+//!   ([`compliance_with`]: Bullet's Dantzig solver keeps only the error reduction of `K` and `B`)
+//!   on every robot link, with the
 //!   effective mass `m_eff` a quarter of the robot's mass (one foot of the standing robot, as the
 //!   faithful twin's mapping, [`crate::faithful::contact_compliance`]); Bullet's stiffness is per
 //!   link, not per contact and configuration, so a body carried by fewer contacts sinks deeper;
@@ -27,11 +29,26 @@ use rat_core::spec::{BULLET_DEFAULT_ERP, ContactModel, NormalContact, Preset};
 pub struct Calibration {
     /// Bullet stiffness per unit of the spec's `m_eff omega^2`.
     pub stiffness_scale: f64,
+    /// The rebound Bullet's error reduction alone gives, per unit of its `erp`.
+    pub push_out_per_erp: f64,
+    /// Rebound per unit of Bullet's restitution coefficient.
+    pub restitution_gain: f64,
 }
 
-/// This engine's calibration (identity until fitted on the contact scenes).
+/// No calibration: the spring-damper as Bullet's stiffness and damping, no restitution.
+pub const UNCALIBRATED: Calibration = Calibration {
+    stiffness_scale: 1.0,
+    push_out_per_erp: 0.0,
+    restitution_gain: 0.0,
+};
+
+/// This engine's calibration, fitted on the bounce scene under the backend's Dantzig solver
+/// (`cargo run -p rat-pybullet --example contact_calibration`): a drop at 0.77 m/s rebounds at
+/// `0.387 erp` of its speed with restitution 0, and `1.026` more per unit of restitution.
 pub const CALIBRATION: Calibration = Calibration {
     stiffness_scale: 1.0,
+    push_out_per_erp: 0.387,
+    restitution_gain: 1.026,
 };
 
 /// Bullet's compliance for the spec's normal contact with the effective mass `m_eff` (kg):
@@ -42,6 +59,26 @@ pub const CALIBRATION: Calibration = Calibration {
 pub fn compliance(
     normal: &NormalContact,
     m_eff: f64,
+    h: f64,
+) -> Result<Option<ContactCompliance>, BackendError> {
+    compliance_with(normal, m_eff, h, &CALIBRATION)
+}
+
+/// [`compliance`] under the calibration `c` at the timestep `h` (s). Bullet's Dantzig solver
+/// (this backend's default) keeps only the error reduction `erp = h K / (h K + B)` of a contact's
+/// stiffness and damping, not its constraint force mixing: the contact does not sink (measured
+/// 0.01 mm, Bullet's margin, for any stiffness; the sequential-impulse solver sinks
+/// `g / omega^2` + 0.01 mm) and rebounds by its push-out, not by its damping. The spec's
+/// restitution `e` is therefore given as Bullet's restitution coefficient
+/// `(e - push_out_per_erp erp) / restitution_gain`, clamped to `[0, 1]`.
+///
+/// # Errors
+/// As [`compliance`].
+pub fn compliance_with(
+    normal: &NormalContact,
+    m_eff: f64,
+    h: f64,
+    c: &Calibration,
 ) -> Result<Option<ContactCompliance>, BackendError> {
     match *normal {
         NormalContact::Compliant {
@@ -49,9 +86,19 @@ pub fn compliance(
             damping_ratio,
         } => {
             let omega = 2.0 * std::f64::consts::PI * natural_frequency_hz;
+            let k = c.stiffness_scale * m_eff * omega * omega;
+            let b = 2.0 * damping_ratio * m_eff * omega;
+            let erp = h * k / (h * k + b);
+            let e = normal.restitution();
+            let restitution = if c.restitution_gain > 0.0 && e > 0.0 {
+                ((e - c.push_out_per_erp * erp) / c.restitution_gain).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             Ok(Some(ContactCompliance {
-                stiffness_n_per_m: CALIBRATION.stiffness_scale * m_eff * omega * omega,
-                damping_ns_per_m: 2.0 * damping_ratio * m_eff * omega,
+                stiffness_n_per_m: k,
+                damping_ns_per_m: b,
+                restitution,
             }))
         }
         NormalContact::Rigid { error_reduction } if error_reduction == BULLET_DEFAULT_ERP => {
@@ -74,11 +121,12 @@ pub fn compliance(
 pub fn model_compliance(
     model: Option<ContactModel>,
     m_eff: f64,
+    h: f64,
 ) -> Result<Option<Option<ContactCompliance>>, BackendError> {
     match model {
         None => Ok(None),
         Some(ContactModel::Preset(Preset::Bullet)) => Ok(Some(None)),
-        Some(m) => compliance(&m.parameters().normal, m_eff).map(Some),
+        Some(m) => compliance(&m.parameters().normal, m_eff, h).map(Some),
     }
 }
 
@@ -92,26 +140,36 @@ mod tests {
             natural_frequency_hz: 40.0,
             damping_ratio: 0.3,
         };
-        let c = compliance(&n, 0.08).unwrap().unwrap();
+        let c = compliance(&n, 0.08, 0.002).unwrap().unwrap();
         let omega = 2.0 * std::f64::consts::PI * 40.0;
         let sink = 0.08 * 9.81 / c.stiffness_n_per_m;
         assert!((sink - 9.81 / omega.powi(2)).abs() < 1e-15);
         let zeta = c.damping_ns_per_m / (2.0 * (c.stiffness_n_per_m * 0.08).sqrt());
         assert!((zeta - 0.3).abs() < 1e-12);
+        // Critically damped: no rebound to give.
+        let n = NormalContact::Compliant {
+            natural_frequency_hz: 40.0,
+            damping_ratio: 1.0,
+        };
+        assert_eq!(
+            compliance(&n, 0.08, 0.002).unwrap().unwrap().restitution,
+            0.0
+        );
     }
 
     #[test]
     fn bullet_preset_is_rigid_and_other_erp_is_unsupported() {
         assert_eq!(
-            model_compliance(Some(ContactModel::Preset(Preset::Bullet)), 0.08).unwrap(),
+            model_compliance(Some(ContactModel::Preset(Preset::Bullet)), 0.08, 0.002).unwrap(),
             Some(None)
         );
-        assert_eq!(model_compliance(None, 0.08).unwrap(), None);
+        assert_eq!(model_compliance(None, 0.08, 0.002).unwrap(), None);
         let e = compliance(
             &NormalContact::Rigid {
                 error_reduction: 0.5,
             },
             0.08,
+            0.002,
         )
         .unwrap_err();
         assert!(matches!(e, BackendError::Unsupported { .. }), "{e}");

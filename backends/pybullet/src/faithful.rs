@@ -161,6 +161,7 @@ pub fn contact_compliance(model: &RobotModel) -> Option<ContactCompliance> {
     Some(ContactCompliance {
         stiffness_n_per_m: k,
         damping_ns_per_m: 2.0 * (k * m_eff).sqrt(),
+        restitution: 0.0,
     })
 }
 

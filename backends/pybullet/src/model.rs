@@ -120,6 +120,7 @@ impl PyBulletModel {
         if let Some(c) = crate::contact::model_compliance(
             scene.robot().contact.model,
             model.total_mass_kg() / 4.0,
+            scene.timestep_s(),
         )? {
             // The spec's contact model replaces the faithful twin's mapped softness; options that
             // set their own compliance (measurements) still win.

@@ -5,11 +5,14 @@
 
 use crate::NAME;
 use crate::backend::RapierBackend;
+use crate::contact::Calibration;
 use crate::convert::{f, real, rotation, unit_quaternion, vector, vector3};
 use crate::rapier::prelude::*;
 use crate::scene::integration_parameters;
 use crate::settings::RapierSettings;
-use rat_core::canonical::{BodySample, CanonicalBackend, CanonicalScene};
+use rat_core::canonical::{
+    BodySample, CanonicalBackend, CanonicalScene, ContactBody, ContactSceneSpec,
+};
 use rat_core::error::{BackendError, DivergenceReason};
 use rat_core::nalgebra::{UnitQuaternion, Vector3};
 
@@ -46,13 +49,19 @@ enum Body {
     },
 }
 
-fn world(scene: &CanonicalScene, g: f64, dt: f64) -> Result<(PhysicsWorld, Body), BackendError> {
+fn world(
+    scene: &CanonicalScene,
+    g: f64,
+    dt: f64,
+    cal: &Calibration,
+) -> Result<(PhysicsWorld, Body), BackendError> {
     let s = RapierSettings::default();
     let mut w = PhysicsWorld::new();
     w.gravity = Vector::new(0.0, 0.0, real(-g));
     w.integration_parameters = integration_parameters(dt, &s);
     let no_mass = MassProperties::default();
     let body = match scene {
+        CanonicalScene::Contact(c) => contact_world(&mut w, c, g, dt, cal),
         CanonicalScene::FreeFall(b) => {
             let rb = RigidBodyBuilder::dynamic()
                 .translation(Vector::new(0.0, 0.0, real(b.height_m)))
@@ -147,6 +156,70 @@ fn world(scene: &CanonicalScene, g: f64, dt: f64) -> Result<(PhysicsWorld, Body)
     Ok((w, body))
 }
 
+/// A contact scene: the scene's normal contact as Rapier's contact softness
+/// ([`crate::contact::softness`]), every collider with the pair friction under `Max`.
+fn contact_world(
+    w: &mut PhysicsWorld,
+    c: &ContactSceneSpec,
+    g: f64,
+    dt: f64,
+    cal: &Calibration,
+) -> Body {
+    w.gravity = Vector::new(0.0, 0.0, real(-g * c.gravity_scale));
+    let (hz, zeta) = crate::contact::softness(
+        &c.normal,
+        dt / w.integration_parameters.num_solver_iterations as f64,
+    );
+    let spring = SpringCoefficients::new(real(hz), real(zeta));
+    w.integration_parameters.contact_softness = spring;
+    w.integration_parameters.static_contact_softness = spring;
+    let q = c.orientation();
+    let thick = 0.05;
+    let mu = real(c.friction);
+    let ground = ColliderBuilder::cuboid(5.0, 5.0, real(thick))
+        .position(Pose::from_parts(
+            vector(&(c.normal() * -thick)),
+            rotation(&q),
+        ))
+        .friction(mu)
+        .friction_combine_rule(CoefficientCombineRule::Max);
+    w.colliders.insert(ground);
+    if c.step_height_m > 0.0 {
+        let h = c.step_height_m / 2.0;
+        let step = ColliderBuilder::cuboid(0.5, 0.5, real(h))
+            .translation(Vector::new(real(c.step_x_m + 0.5), 0.0, real(h)))
+            .friction(mu)
+            .friction_combine_rule(CoefficientCombineRule::Max);
+        w.colliders.insert(step);
+    }
+    let rb = RigidBodyBuilder::dynamic()
+        .pose(Pose::from_parts(
+            vector(&Vector3::from(c.position_m)),
+            rotation(&q),
+        ))
+        .linvel(vector(&Vector3::from(c.velocity_mps)))
+        .can_sleep(false);
+    let h = w.bodies.insert(rb);
+    let shape = match c.body {
+        ContactBody::Sphere { radius_m } => ColliderBuilder::ball(real(radius_m)),
+        ContactBody::Box {
+            half_extents_m: [x, y, z],
+        } => ColliderBuilder::cuboid(real(x), real(y), real(z)),
+        ContactBody::CapsuleX {
+            radius_m,
+            half_length_m,
+        } => ColliderBuilder::capsule_x(real(half_length_m), real(radius_m)),
+    };
+    let collider = shape
+        .mass(real(c.mass_kg))
+        .friction(mu)
+        .friction_combine_rule(CoefficientCombineRule::Max)
+        .restitution(real(crate::contact::restitution(&c.normal, cal)))
+        .restitution_combine_rule(CoefficientCombineRule::Max);
+    w.colliders.insert_with_parent(collider, h, &mut w.bodies);
+    Body::Rigid(h)
+}
+
 fn sample(w: &PhysicsWorld, body: &Body, t: f64) -> BodySample {
     match body {
         Body::Rigid(h) => {
@@ -193,8 +266,46 @@ impl CanonicalBackend for RapierBackend {
         timestep_s: f64,
         duration_s: f64,
     ) -> Result<Vec<BodySample>, BackendError> {
+        run(
+            scene,
+            gravity_mps2,
+            timestep_s,
+            duration_s,
+            &crate::contact::CALIBRATION,
+        )
+    }
+}
+
+/// A contact scene under the calibration `cal` (the fit's knob), as
+/// [`CanonicalBackend::simulate`] runs it with [`crate::contact::CALIBRATION`].
+///
+/// # Errors
+/// As [`CanonicalBackend::simulate`].
+pub fn simulate_contact_with(
+    c: &ContactSceneSpec,
+    gravity_mps2: f64,
+    timestep_s: f64,
+    cal: &Calibration,
+) -> Result<Vec<BodySample>, BackendError> {
+    run(
+        &CanonicalScene::Contact(*c),
+        gravity_mps2,
+        timestep_s,
+        c.duration_s,
+        cal,
+    )
+}
+
+fn run(
+    scene: &CanonicalScene,
+    gravity_mps2: f64,
+    timestep_s: f64,
+    duration_s: f64,
+    cal: &Calibration,
+) -> Result<Vec<BodySample>, BackendError> {
+    {
         rat_core::canonical::check_simulate_arguments(NAME, gravity_mps2, timestep_s, duration_s)?;
-        let (mut w, body) = world(scene, gravity_mps2, timestep_s)?;
+        let (mut w, body) = world(scene, gravity_mps2, timestep_s, cal)?;
         let n = (duration_s / timestep_s).round() as usize;
         let mut out = Vec::with_capacity(n + 1);
         // Rapier computes mass properties and the broad phase in its first step: take the initial
@@ -240,6 +351,10 @@ fn initial_sample(scene: &CanonicalScene) -> BodySample {
         CanonicalScene::SlidingBox(b) => BodySample {
             velocity: b.downhill() * b.initial_speed_mps,
             ..at_rest(b.initial_position(), b.orientation())
+        },
+        CanonicalScene::Contact(c) => BodySample {
+            velocity: Vector3::from(c.velocity_mps),
+            ..at_rest(Vector3::from(c.position_m), c.orientation())
         },
         CanonicalScene::Pendulum(p) => at_rest(
             p.initial_position(),

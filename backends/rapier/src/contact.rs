@@ -22,17 +22,36 @@
 use crate::rapier::prelude::CoefficientCombineRule;
 use rat_core::spec::{ContactModel, Friction, FrictionCombine, NormalContact};
 
-/// The fitted constants of Rapier's contact mapping (see [`softness`]).
+/// The fitted constants of Rapier's contact mapping (see [`softness`] and [`restitution`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Calibration {
     /// Rapier natural frequency per unit of the spec's natural frequency.
     pub frequency_scale: f64,
+    /// Rapier restitution coefficient per unit of the spec's restitution.
+    pub restitution_scale: f64,
 }
 
-/// This engine's calibration (identity until fitted on the contact scenes).
+/// No calibration: the spring-damper as Rapier's contact softness, no restitution.
+pub const UNCALIBRATED: Calibration = Calibration {
+    frequency_scale: 1.0,
+    restitution_scale: 0.0,
+};
+
+/// This engine's calibration, fitted on the contact scenes
+/// (`cargo run -p rat-rapier --example contact_calibration`).
 pub const CALIBRATION: Calibration = Calibration {
     frequency_scale: 1.0,
+    restitution_scale: 1.0,
 };
+
+/// Rapier's restitution coefficient for the spec's normal contact (combined by `Max` with the
+/// terrain's 0): Rapier's soft contact removes the approach velocity and only corrects the
+/// penetration (it does not rebound, whatever its damping ratio: measured restitution 0 at
+/// damping ratio 0.2), so the spring-damper's rebound is given as Rapier's restitution,
+/// `restitution_scale x` [`NormalContact::restitution`].
+pub fn restitution(normal: &NormalContact, c: &Calibration) -> f64 {
+    (c.restitution_scale * normal.restitution()).clamp(0.0, 1.0)
+}
 
 /// Natural frequency (Hz) Rapier runs a rigid contact at.
 pub const RIGID_FREQUENCY_HZ: f64 = 1000.0;

@@ -33,7 +33,7 @@ pub use rapier3d as rapier;
 pub use rapier3d_f64 as rapier;
 
 mod backend;
-mod canonical;
+pub mod canonical;
 pub mod contact;
 mod convert;
 mod engine;

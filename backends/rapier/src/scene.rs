@@ -300,6 +300,13 @@ pub(crate) fn build(
         }
     }
     let rule = crate::contact::combine_rule(crate::contact::model_combine(contact));
+    // The spec's rebound as Rapier's restitution (0, Rapier's default, without a model).
+    let bounce = match contact {
+        Some(m) if m != ContactModel::Preset(Preset::Rapier) => {
+            crate::contact::restitution(&m.parameters().normal, &crate::contact::CALIBRATION)
+        }
+        _ => 0.0,
+    };
     let mut collider_names = add_terrain(&mut world, terrain, rule);
     let terrain_colliders = collider_names.iter().map(|(h, _)| *h).collect();
     let mut geom_colliders = vec![];
@@ -332,6 +339,12 @@ pub(crate) fn build(
                 .friction(real(g.friction.sliding))
                 .friction_combine_rule(rule)
                 .collision_groups(robot_groups());
+            let c = if bounce > 0.0 {
+                c.restitution(real(bounce))
+                    .restitution_combine_rule(CoefficientCombineRule::Max)
+            } else {
+                c
+            };
             let ch = world
                 .colliders
                 .insert_with_parent(c, handle, &mut world.bodies);

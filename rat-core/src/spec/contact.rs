@@ -5,8 +5,9 @@
 //! The canonical form of the normal contact is a spring-damper per unit effective mass: a
 //! natural frequency `f` (Hz) and a damping ratio `zeta`, so that a contact carrying a mass `m`
 //! of stiffness `k = m (2 pi f)^2` sinks `g / (2 pi f)^2` at rest and an impact at speed `v`
-//! rebounds at `e v` with `e = exp(-zeta pi / sqrt(1 - zeta^2))` (`0` for `zeta >= 1`). A rigid
-//! contact (no penetration at rest, the penetration removed at a rate per step) is the other form.
+//! rebounds at `e v` with the restitution of a spring-damper that pushes only
+//! ([`NormalContact::restitution`]; `0` for `zeta >= 1`). A rigid contact (no penetration at rest,
+//! the penetration removed at a rate per step) is the other form.
 //!
 //! ```
 //! use rat_core::spec::{ContactModel, Preset, RobotSpec};
@@ -143,13 +144,17 @@ impl NormalContact {
         }
     }
 
-    /// The coefficient of restitution of a linear spring-damper with this damping ratio,
-    /// `exp(-zeta pi / sqrt(1 - zeta^2))` below critical damping, `0` at and above it (and for a
-    /// rigid contact).
+    /// The coefficient of restitution of a linear spring-damper with this damping ratio whose
+    /// force only pushes (the contact ends when the force reaches zero, before the spring is
+    /// relaxed; Schwager and Poeschel 2007, no gravity during the impact):
+    /// `exp(-zeta / s (pi - atan2(2 zeta s, 1 - 2 zeta^2)))`, `s = sqrt(1 - zeta^2)`, below
+    /// critical damping; `0` at and above it and for a rigid contact.
     pub fn restitution(&self) -> f64 {
         match *self {
             NormalContact::Compliant { damping_ratio, .. } if damping_ratio < 1.0 => {
-                (-damping_ratio * std::f64::consts::PI / (1.0 - damping_ratio.powi(2)).sqrt()).exp()
+                let z = damping_ratio;
+                let s = (1.0 - z * z).sqrt();
+                (-z / s * (std::f64::consts::PI - (2.0 * z * s).atan2(1.0 - 2.0 * z * z))).exp()
             }
             _ => 0.0,
         }
@@ -332,7 +337,7 @@ mod tests {
             damping_ratio: 0.2,
         };
         let e = n.restitution();
-        assert!((e - 0.5266).abs() < 1e-4, "{e}");
+        assert!((e - 0.5717).abs() < 1e-4, "{e}");
     }
 
     #[test]

@@ -380,10 +380,14 @@ pub fn servo_step<E: Engine>(engine: &E) -> Outcome {
 
 mod body_poses;
 mod canonical_checks;
+mod contact_checks;
 pub use body_poses::body_poses;
 pub use canonical_checks::{
     CanonicalTolerances, canonical_bad_arguments, canonical_free_fall, canonical_pendulum,
     canonical_sliding_box,
+};
+pub use contact_checks::{
+    CONTACT_TIMESTEP_S, ContactTolerances, canonical_contact, contact_comparison,
 };
 
 /// Generates one `#[test]` per canonical-scene check for the engine `$backend:
@@ -406,6 +410,62 @@ macro_rules! canonical_tests {
         #[test]
         fn canonical_bad_arguments() {
             $crate::testing::canonical_bad_arguments::<$backend>().unwrap();
+        }
+    };
+}
+
+/// Generates one `#[test]` per contact scene for the engine `$backend: CanonicalBackend`, with
+/// `$tol: ContactTolerances`.
+#[macro_export]
+macro_rules! contact_tests {
+    ($backend:ty, $tol:expr) => {
+        #[test]
+        fn contact_static_load() {
+            $crate::testing::canonical_contact::<$backend>(
+                $crate::canonical::ContactSceneKind::StaticLoad,
+                &$tol,
+            )
+            .unwrap();
+        }
+        #[test]
+        fn contact_bounce() {
+            $crate::testing::canonical_contact::<$backend>(
+                $crate::canonical::ContactSceneKind::Bounce,
+                &$tol,
+            )
+            .unwrap();
+        }
+        #[test]
+        fn contact_incline_slide() {
+            $crate::testing::canonical_contact::<$backend>(
+                $crate::canonical::ContactSceneKind::InclineSlide,
+                &$tol,
+            )
+            .unwrap();
+        }
+        #[test]
+        fn contact_incline_stick() {
+            $crate::testing::canonical_contact::<$backend>(
+                $crate::canonical::ContactSceneKind::InclineStick,
+                &$tol,
+            )
+            .unwrap();
+        }
+        #[test]
+        fn contact_drag() {
+            $crate::testing::canonical_contact::<$backend>(
+                $crate::canonical::ContactSceneKind::Drag,
+                &$tol,
+            )
+            .unwrap();
+        }
+        #[test]
+        fn contact_step_edge() {
+            $crate::testing::canonical_contact::<$backend>(
+                $crate::canonical::ContactSceneKind::StepEdge,
+                &$tol,
+            )
+            .unwrap();
         }
     };
 }
@@ -520,6 +580,12 @@ mod tests {
                 CanonicalScene::FreeFall(s) => reference::free_fall(&s, g, timestep_s, n),
                 CanonicalScene::Pendulum(p) => reference::pendulum(&p, g, timestep_s, n, 10),
                 CanonicalScene::SlidingBox(b) => reference::sliding_box(&b, g, timestep_s, n),
+                CanonicalScene::Contact(_) => {
+                    return Err(BackendError::Unsupported {
+                        backend: "reference".into(),
+                        part: "contact scenes".into(),
+                    });
+                }
             })
         }
     }

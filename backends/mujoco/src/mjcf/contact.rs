@@ -5,7 +5,7 @@
 //! Mapping (the calibration of this engine, [`solref_solimp`]):
 //! - a compliant contact `(f, zeta)`, `omega = 2 pi f`, becomes MuJoCo's direct form
 //!   `solref = (-(1 - d) omega^2, -2 zeta sqrt(1 - d) omega)` with the constant impedance
-//!   `solimp = (d, d, 0.001, 0.5, 2)`, `d` = [`IMPEDANCE`]: MuJoCo accelerates a penetration `r` by
+//!   `solimp = (d, d, 0.001, 0.5, 2)`, `d` = [`IMPEDANCE`] (fitted): MuJoCo accelerates a penetration `r` by
 //!   `(1 - d) a0 + d a_ref`, `a_ref = -b r' - k d r` with `k = -solref[0] / d^2`,
 //!   `b = -solref[1] / d`, so at rest (`a0 = -g`) it sinks `g / omega^2` (the spec's static
 //!   spring) and it moves with the damping ratio `zeta` (the spec's restitution) at the
@@ -34,8 +34,15 @@ use rat_core::spec::{
     ContactModel, Friction, FrictionCombine, FrictionCone, NormalContact, Preset, TerrainSpec,
 };
 
-/// The constant impedance `d` of a compliant contact (MuJoCo's default `solimp` `d_max`).
-pub const IMPEDANCE: f64 = 0.95;
+/// The constant impedance `d` of a compliant contact: this engine's calibration, fitted on the
+/// contact scenes (`cargo run -p rat-mujoco --example contact_calibration`: of 0.5, 0.8, 0.9 and
+/// MuJoCo's default `d_max` 0.95, the one whose worst scene error is smallest). The static sink
+/// and the damping ratio hold for any `d`; `d` sets the contact's duration (its frequency
+/// `sqrt(1 - d) omega`), which the step edge and the sliding capsule feel.
+pub const IMPEDANCE: f64 = 0.9;
+
+/// The uncalibrated impedance, MuJoCo's default `d_max`.
+pub const UNCALIBRATED_IMPEDANCE: f64 = 0.95;
 
 /// The impedance of a rigid contact.
 pub const RIGID_IMPEDANCE: f64 = 0.99;
@@ -53,15 +60,20 @@ pub(crate) struct MjContact {
     pub replaces_faithful: bool,
 }
 
-/// `(solref, solimp)` for the spec's normal contact at the timestep `dt` (s).
+/// `(solref, solimp)` for the spec's normal contact at the timestep `dt` (s), under the
+/// calibrated [`IMPEDANCE`].
 pub fn solref_solimp(normal: &NormalContact, dt: f64) -> ([f64; 2], [f64; 5]) {
+    solref_solimp_with(normal, dt, IMPEDANCE)
+}
+
+/// [`solref_solimp`] with the impedance `d` of a compliant contact, in `(0, 1)`.
+pub fn solref_solimp_with(normal: &NormalContact, dt: f64, d: f64) -> ([f64; 2], [f64; 5]) {
     match *normal {
         NormalContact::Compliant {
             natural_frequency_hz,
             damping_ratio,
         } => {
             let omega = 2.0 * std::f64::consts::PI * natural_frequency_hz;
-            let d = IMPEDANCE;
             // MuJoCo's reference acceleration is explicit in the velocity: clamp as its
             // `refsafe` does for the time constant (`tc >= 2 dt`, so `d b <= 1 / dt` and
             // `d^2 k <= 1 / (2 dt)^2`).

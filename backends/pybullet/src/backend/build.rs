@@ -173,6 +173,14 @@ impl PyBulletBackend {
                     (robot, link),
                     &kwargs!(py; "contactStiffness" => cc.stiffness_n_per_m, "contactDamping" => cc.damping_ns_per_m)?,
                 )?;
+                if cc.restitution > 0.0 {
+                    client.call_kw(
+                        py,
+                        "changeDynamics",
+                        (robot, link),
+                        &kwargs!(py; "restitution" => cc.restitution)?,
+                    )?;
+                }
             }
         }
         let servos = &m.servos;

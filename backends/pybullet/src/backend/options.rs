@@ -14,6 +14,8 @@ pub struct ContactCompliance {
     pub stiffness_n_per_m: f64,
     /// Contact damping (N s/m).
     pub damping_ns_per_m: f64,
+    /// Bullet's restitution coefficient of the robot's links (0: Bullet's default, not set).
+    pub restitution: f64,
 }
 
 /// Bullet's constraint solver (`setPhysicsEngineParameter(constraintSolverType=...)`).
@@ -95,6 +97,14 @@ impl PyBulletOptions {
                     "contact_compliance.stiffness_n_per_m",
                     c.stiffness_n_per_m,
                     "must be positive and finite (N/m)",
+                ));
+            }
+            if !(0.0..=1.0).contains(&c.restitution) {
+                return Err(BackendError::invalid(
+                    BACKEND,
+                    "contact_compliance.restitution",
+                    c.restitution,
+                    "must lie in [0, 1]",
                 ));
             }
             if !(c.damping_ns_per_m.is_finite() && c.damping_ns_per_m >= 0.0) {

@@ -162,6 +162,7 @@ impl Out {
                 self.u8(1);
                 self.f64(c.stiffness_n_per_m);
                 self.f64(c.damping_ns_per_m);
+                self.f64(c.restitution);
             }
         }
         self.f64(m.timestep_s);
@@ -370,6 +371,7 @@ impl In<'_> {
             _ => Some(ContactCompliance {
                 stiffness_n_per_m: self.f64()?,
                 damping_ns_per_m: self.f64()?,
+                restitution: self.f64()?,
             }),
         };
         let options = PyBulletOptions {
@@ -587,6 +589,7 @@ mod tests {
                 contact_compliance: Some(ContactCompliance {
                     stiffness_n_per_m: 300.0,
                     damping_ns_per_m: 8.0,
+                    restitution: 0.25,
                 }),
                 ..PyBulletOptions::default()
             };

@@ -56,7 +56,7 @@ impl Out {
             None => self.u8(0),
             Some(c) => {
                 self.u8(1);
-                self.f64s(&[c.stiffness_n_per_m, c.damping_ns_per_m]);
+                self.f64s(&[c.stiffness_n_per_m, c.damping_ns_per_m, c.restitution]);
             }
         }
     }
@@ -136,10 +136,11 @@ impl In<'_> {
         let contact = match self.u8()? {
             0 => None,
             _ => {
-                let [stiffness_n_per_m, damping_ns_per_m] = self.f64s::<2>()?;
+                let [stiffness_n_per_m, damping_ns_per_m, restitution] = self.f64s::<3>()?;
                 Some(ContactCompliance {
                     stiffness_n_per_m,
                     damping_ns_per_m,
+                    restitution,
                 })
             }
         };
