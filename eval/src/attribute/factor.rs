@@ -7,7 +7,7 @@
 //! source's) gives one configuration whatever the order in which they moved.
 
 use rat_core::engine::EngineId;
-use rat_core::spec::RobotSpec;
+use rat_core::spec::{ContactModel, Preset, RobotSpec};
 use serde::Serialize;
 use std::fmt;
 use std::str::FromStr;
@@ -21,7 +21,10 @@ pub enum Factor {
     Engine,
     /// The robot spec's `simulation` section: physics timestep and gravity.
     Timestep,
-    /// The robot spec's `contact` section: foot radius and the friction coefficients.
+    /// The robot spec's `contact` section: the contact model (`[contact.model]`: normal
+    /// stiffness and damping or rigid, combine rule, cone, no-slip), foot radius and the friction
+    /// coefficients. A rigid-twin side that leaves the model to its engine gets that engine's
+    /// preset ([`Side::resolved`]), so that "contact" moves the engine's own contact law.
     Contact,
     /// The robot spec's `servo` section: the servo model shared by the eight servos.
     Servo,
@@ -119,7 +122,29 @@ pub struct Side {
     pub robot: RobotSpec,
 }
 
+/// The preset that is a built-in engine's own default contact.
+pub fn own_preset(engine: EngineId) -> Option<Preset> {
+    match engine {
+        EngineId::Mujoco => Some(Preset::Mujoco),
+        EngineId::Rapier => Some(Preset::Rapier),
+        EngineId::Pybullet => Some(Preset::Bullet),
+        EngineId::Custom(_) => None,
+    }
+}
+
 impl Side {
+    /// This side with the contact model made explicit where the spec leaves it to the engine: a
+    /// rigid-twin robot without `[contact.model]` on a built-in engine gets that engine's own
+    /// preset, which the engine compiles bit for bit as no model. The faithful twin (whose
+    /// contact softness is its own, the same on every engine) and custom engines are unchanged.
+    pub fn resolved(&self) -> Side {
+        let mut s = self.clone();
+        if s.robot.contact.model.is_none() && s.robot.faithful.is_none() {
+            s.robot.contact.model = own_preset(s.engine).map(ContactModel::Preset);
+        }
+        s
+    }
+
     /// `from` with the factors of `coalition` (a bit mask over `factors`) at their values in `to`.
     pub fn coalition(from: &Side, to: &Side, factors: &[Factor], coalition: usize) -> Side {
         let mut cfg = from.clone();
@@ -148,6 +173,38 @@ mod tests {
         b.robot.simulation.timestep_s = 0.001;
         b.robot.contact.foot_friction.sliding = 0.9;
         (a, b)
+    }
+
+    #[test]
+    fn the_rigid_twin_gets_its_engines_own_contact_and_the_faithful_twin_keeps_its_own() {
+        let a = Side {
+            engine: EngineId::Pybullet,
+            robot: RobotSpec::shipped(),
+        };
+        assert_eq!(
+            a.resolved().robot.contact.model,
+            Some(ContactModel::Preset(Preset::Bullet))
+        );
+        let b = Side {
+            engine: EngineId::Rapier,
+            robot: RobotSpec::shipped(),
+        };
+        assert!(Factor::Contact.differs(&a.resolved(), &b.resolved()));
+        assert!(!Factor::Contact.differs(&a, &b));
+        let f = Side {
+            engine: EngineId::Mujoco,
+            robot: RobotSpec::load(std::path::Path::new(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../models/robot/rat-faithful.toml"
+            )))
+            .unwrap(),
+        };
+        assert_eq!(f.resolved(), f);
+        let custom = Side {
+            engine: EngineId::Custom("ice"),
+            ..a
+        };
+        assert_eq!(custom.resolved(), custom);
     }
 
     #[test]

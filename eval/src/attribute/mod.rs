@@ -45,7 +45,7 @@ pub mod render;
 pub mod sensitivity;
 pub mod shapley;
 
-pub use factor::{Factor, Side};
+pub use factor::{Factor, Side, own_preset};
 pub use shapley::Interval;
 
 use crate::error::EvalError;
@@ -141,6 +141,11 @@ pub struct Attribution {
     pub from: EngineId,
     /// The target engine.
     pub to: EngineId,
+    /// The source's contact section after resolution (no `model`: the robot's own, e.g. the
+    /// faithful twin's softness).
+    pub from_contact: rat_core::spec::ContactSpec,
+    /// The target's contact section after resolution.
+    pub to_contact: rat_core::spec::ContactSpec,
     /// Episodes per configuration.
     pub episodes: usize,
     /// The first reset seed.
@@ -283,7 +288,9 @@ fn gap_of(a: &[f64], b: &[f64]) -> Interval {
     Interval::of(&a.iter().zip(b).map(|(x, y)| y - x).collect::<Vec<_>>())
 }
 
-/// Runs the attribution: evaluates every coalition's configuration (each distinct one once, in
+/// Runs the attribution on the [`resolved`](Side::resolved) ends (a rigid twin left to its
+/// engine's contact gets that engine's preset, so "contact" is a factor of its own): evaluates
+/// every coalition's configuration (each distinct one once, in
 /// coalition order) and computes every factor's share. `progress` is called after each distinct
 /// evaluation.
 ///
@@ -298,6 +305,12 @@ pub fn attribute(
 ) -> Result<Attribution, EvalError> {
     crate::evaluate::check_episodes(cfg.episodes)?;
     let t0 = Instant::now();
+    let resolved = AttributionConfig {
+        from: cfg.from.resolved(),
+        to: cfg.to.resolved(),
+        ..cfg.clone()
+    };
+    let cfg = &resolved;
     let (factors, equal) = factors_of(cfg)?;
     registry.get(cfg.from.engine)?;
     registry.get(cfg.to.engine)?;
@@ -347,6 +360,8 @@ pub fn attribute(
         terrain: cfg.terrain.name.clone(),
         from: cfg.from.engine,
         to: cfg.to.engine,
+        from_contact: cfg.from.robot.contact,
+        to_contact: cfg.to.robot.contact,
         episodes: cfg.episodes,
         first_seed: cfg.first_seed,
         factors,

@@ -41,7 +41,7 @@ impl AttributionReport {
             "{} seeded noisy starts per configuration (seeds {}..{}); {} distinct configurations evaluated, {} episodes, {:.0} s.\n",
             a.episodes,
             a.first_seed,
-            a.first_seed + a.episodes as u64,
+            a.first_seed + a.episodes as u64 - 1,
             a.evaluations,
             a.episodes_run,
             a.wall_seconds
@@ -57,6 +57,17 @@ impl AttributionReport {
             a.target.mean_distance_m,
             a.target.pass_rate,
             a.target.fall_rate
+        );
+        let contact = |c: &rat_core::spec::ContactSpec| match &c.model {
+            Some(rat_core::spec::ContactModel::Preset(p)) => format!("the {} preset", p.name()),
+            Some(rat_core::spec::ContactModel::Explicit(p)) => format!("explicit {p:?}"),
+            None => "the robot's own (faithful twin: its contact softness on every engine)".into(),
+        };
+        let _ = writeln!(
+            s,
+            "Contact model: source {}, target {}.\n",
+            contact(&a.from_contact),
+            contact(&a.to_contact)
         );
         let _ = writeln!(
             s,
