@@ -213,6 +213,102 @@ fn transfer_json(
     })?)
 }
 
+/// The gap attribution of `rat-bench attribute`: `policy` (`"trot"` or a policy file) from
+/// `from_engine` (with `from_robot`, default `robot`) to `to_engine` (with `to_robot`) on
+/// `terrain`, over seeds `first_seed..first_seed + episodes`; `factors` (names: engine,
+/// timestep, contact, servo, body) default to every one in which the ends differ; `sweep_scales`
+/// adds the target's one-parameter-at-a-time sweep. Writes the CLI's files into `out` if given;
+/// returns the report (`attribution.json`) as JSON text.
+///
+/// # Errors
+/// `RatError` for bad specs, policies, engines or factors, or a failed evaluation or write.
+#[pyfunction]
+#[pyo3(signature = (policy, from_engine, to_engine, terrain, episodes=10, first_seed=0, rl_steps=None, threads=1, factors=None, robot=None, from_robot=None, to_robot=None, env=None, sweep_scales=None, out=None))]
+#[allow(clippy::too_many_arguments)]
+fn attribute_json(
+    py: Python<'_>,
+    policy: String,
+    from_engine: String,
+    to_engine: String,
+    terrain: String,
+    episodes: usize,
+    first_seed: u64,
+    rl_steps: Option<u32>,
+    threads: usize,
+    factors: Option<Vec<String>>,
+    robot: Option<String>,
+    from_robot: Option<String>,
+    to_robot: Option<String>,
+    env: Option<String>,
+    sweep_scales: Option<Vec<f64>>,
+    out: Option<PathBuf>,
+) -> PyResult<String> {
+    use rat_eval::attribute::{self, AttributionConfig, Factor, Side};
+    Ok(py.detach(|| -> Result<String> {
+        let mut list = expand_policies(&[policy.clone()])?;
+        if list.len() != 1 {
+            return Err(BindingError::Argument {
+                field: "policy",
+                value: policy,
+                expected: "one policy file or `trot`".into(),
+            });
+        }
+        let specs = report_specs(robot.as_deref(), env.as_deref(), &[terrain])?;
+        let factors = factors
+            .map(|names| {
+                names
+                    .iter()
+                    .map(|n| {
+                        n.parse::<Factor>().map_err(|expected| BindingError::Argument {
+                            field: "factors",
+                            value: n.clone(),
+                            expected,
+                        })
+                    })
+                    .collect::<Result<Vec<_>>>()
+            })
+            .transpose()?;
+        let registry = rat_eval::registry::builtin_for_threads(threads.max(1));
+        let side = |engine: &str, file: Option<&str>| -> Result<Side> {
+            Ok(Side {
+                engine: registry.parse(engine)?,
+                robot: match file {
+                    Some(_) => scene::robot(file)?,
+                    None => specs.robot.clone(),
+                },
+            })
+        };
+        let cfg = AttributionConfig {
+            policy: list.remove(0),
+            from: side(&from_engine, from_robot.as_deref())?,
+            to: side(&to_engine, to_robot.as_deref())?,
+            terrain: specs.terrains[0].clone(),
+            env: specs.env.clone(),
+            factors,
+            episodes,
+            first_seed,
+            rl_steps,
+            threads: threads.max(1),
+        };
+        let attribution = attribute::attribute(&registry, &cfg, &mut |_| {})?;
+        let sweep = match &sweep_scales {
+            Some(scales) => Some(attribute::sensitivity::sweep(
+                &registry,
+                &cfg,
+                attribution.source.mean_distance_m,
+                scales,
+                &mut |_| {},
+            )?),
+            None => None,
+        };
+        let report = attribute::render::AttributionReport { attribution, sweep };
+        if let Some(out) = &out {
+            report.write(out)?;
+        }
+        Ok(serde_json::to_string(&report)?)
+    })?)
+}
+
 /// Trains a policy with the Rust PPO trainer as `rat-bench train` does (same files in `out`:
 /// checkpoint.json, policy.json, progress.csv, curve.svg); returns the summary of `rat-bench
 /// train --json` as JSON text. `config` is a PPO configuration file (default: the shipped
@@ -295,6 +391,7 @@ fn train_json(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate_json, m)?)?;
     m.add_function(wrap_pyfunction!(transfer_json, m)?)?;
+    m.add_function(wrap_pyfunction!(attribute_json, m)?)?;
     m.add_function(wrap_pyfunction!(train_json, m)?)?;
     m.add_function(wrap_pyfunction!(crate::sweep::transfer_cell, m)?)?;
     m.add_function(wrap_pyfunction!(crate::sweep::transfer_cell_valid, m)?)?;

@@ -68,8 +68,32 @@ def test_a_transfer_sweep_writes_the_clis_report_and_resumes(local_ray, policies
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
 
 
-def test_attribute_says_it_is_not_available():
-    assert sweep.main(["attribute"]) == 2
+def test_an_attribute_sweep_writes_the_clis_attribution_and_resumes(local_ray, tmp_path, root):
+    out, cli = tmp_path / "attr", tmp_path / "attr-cli"
+    lines = []
+    rows = sweep.attribute_sweep(str(out), [("mujoco", "rapier")], ["flat"], ["trot"], episodes=2,
+                                 rl_steps=10, log=lines.append)
+    assert "sweep: 1 cells, 0 finished before, 1 to run" in lines
+    subprocess.run(
+        [str(root / "target/debug/rat-bench"), "attribute", "--policy", "trot", "--from", "mujoco",
+         "--to", "rapier", "--terrain", "flat", "--episodes", "2", "--rl-steps", "10",
+         "--threads", "1", "--out", str(cli)],
+        check=True, capture_output=True,
+    )
+    with open(cli / "attribution.json") as f:
+        expected = json.load(f)["attribution"]
+    with open(out / "cells/trot/mujoco-rapier-flat/attribution.json") as f:
+        written = json.load(f)["attribution"]
+    assert _strip(written) == _strip(expected)
+    # The rigid twin on two engines: the engine and each engine's own contact are the factors,
+    # and their shares sum to the gap.
+    assert [s["factor"] for s in expected["shares"]] == ["engine", "contact"]
+    total = sum(s["distance_m"]["mean"] for s in rows[0]["shares"])
+    assert abs(total - rows[0]["gap"]["distance_m"]["mean"]) < 1e-12
+    lines.clear()
+    sweep.attribute_sweep(str(out), [("mujoco", "rapier")], ["flat"], ["trot"], episodes=2,
+                          rl_steps=10, log=lines.append)
+    assert "sweep: 1 cells, 1 finished before, 0 to run" in lines
 
 
 def test_a_worker_killed_mid_sweep_loses_no_finished_cell_and_the_sweep_completes(policies, tmp_path):

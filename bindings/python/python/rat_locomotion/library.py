@@ -1,4 +1,5 @@
-"""The library's own pieces: policy files, the Rust PPO trainer, evaluation, transfer; each
+"""The library's own pieces: policy files, the Rust PPO trainer, evaluation, transfer, gap
+attribution; each
 returns plain Python data (dicts, lists, numpy arrays)."""
 
 from __future__ import annotations
@@ -115,6 +116,33 @@ def transfer(
     """``rat-bench transfer``: writes its report files into ``out`` and returns the report."""
     args = transfer_args(engines, terrains, policies, episodes, threads, no_trot, robot, env)
     return json.loads(_native.transfer_json(os.fspath(out), args))
+
+
+def attribute(
+    policy: str,
+    from_engine: str,
+    to_engine: str,
+    terrain: str,
+    episodes: int = 10,
+    first_seed: int = 0,
+    rl_steps: int | None = None,
+    threads: int = 1,
+    factors: Sequence[str] | None = None,
+    robot: str | None = None,
+    from_robot: str | None = None,
+    to_robot: str | None = None,
+    env: str | None = None,
+    sweep_scales: Sequence[float] | None = None,
+    out: str | os.PathLike[str] | None = None,
+) -> dict[str, Any]:
+    """``rat-bench attribute``: each factor's Shapley share of the policy's gap between two
+    configurations (engine and robot spec); writes the CLI's files into ``out`` if given and
+    returns the report (``attribution.json``)."""
+    return json.loads(_native.attribute_json(
+        policy, from_engine, to_engine, terrain, int(episodes), int(first_seed), rl_steps,
+        int(threads), None if factors is None else list(factors), robot, from_robot, to_robot,
+        env, None if sweep_scales is None else [float(x) for x in sweep_scales],
+        None if out is None else os.fspath(out)))
 
 
 def transfer_args(

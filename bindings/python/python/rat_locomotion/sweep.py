@@ -16,8 +16,12 @@ machine (``--num-cpus``, default all). The package must be installed on every no
     python -m rat_locomotion.sweep train --engines rapier --terrains flat,planks --seeds 0,1,2 \\
         --rl-steps 200000 --out runs/train-sweep
 
-``attribute`` (issue 12) has no Rust counterpart in this build (no ``rat-bench attribute``, no
-rat-eval API): it exits with an error saying so.
+``attribute`` runs ``rat-bench attribute`` per cell: every policy x engine pair (``--pairs
+mujoco:rapier,mujoco:pybullet``) x terrain, each into ``OUT/cells/<policy>/<from>-<to>-<terrain>/``
+(the CLI's attribution.md, .json, waterfall.svg), gathered into ``OUT/sweep.json``:
+
+    python -m rat_locomotion.sweep attribute --pairs mujoco:rapier --terrains flat \\
+        --policies trot,models/policies/flat/policy.json --episodes 10 --out runs/attribute-sweep
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from . import _native
-from .library import transfer_args
+from .library import attribute, transfer_args
 
 
 @dataclass
@@ -90,6 +94,24 @@ def train_done(cell: Cell) -> bool:
             and r["summary"]["rl_steps"] >= cell.kwargs["rl_steps"]
             and os.path.isfile(os.path.join(cell.out, "policy.json"))
         )
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
+def attribute_cell(cell: Cell) -> dict[str, Any]:
+    """Runs one attribution into the directory ``cell.out``; ``attribution.json`` is written
+    last (atomically), so its presence marks the cell finished."""
+    _mark_running(cell)
+    report = attribute(out=cell.out, **cell.kwargs)
+    return {"cell": cell.name, "evaluations": report["attribution"]["evaluations"]}
+
+
+def attribute_done(cell: Cell) -> bool:
+    try:
+        with open(os.path.join(cell.out, "attribution.json")) as f:
+            a = json.load(f)["attribution"]
+        return a["episodes"] == cell.kwargs["episodes"] and a["terrain"] == os.path.splitext(
+            os.path.basename(cell.kwargs["terrain"]))[0]
     except (OSError, ValueError, KeyError, TypeError):
         return False
 
@@ -190,6 +212,47 @@ def train_sweep(out: str, engines: list[str], terrains: list[str], seeds: list[i
     return summaries
 
 
+def attribute_sweep(out: str, pairs: list[tuple[str, str]], terrains: list[str],
+                    policies: list[str], episodes: int, threads: int = 1,
+                    factors: list[str] | None = None, robot: str | None = None,
+                    env: str | None = None, rl_steps: int | None = None, max_retries: int = 3,
+                    log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """One ``rat-bench attribute`` per policy x engine pair x terrain as Ray tasks; writes
+    ``out/sweep.json`` (each cell's factors, shares and gap)."""
+    def slug(p: str) -> str:
+        return "trot" if p == "trot" else os.path.basename(os.path.dirname(os.path.abspath(p)))
+
+    cells = [
+        Cell(f"{slug(p)}/{a}-{b}/{os.path.basename(t)}",
+             os.path.join(out, "cells", slug(p), f"{a}-{b}-{os.path.basename(t)}"),
+             {"policy": p, "from_engine": a, "to_engine": b, "terrain": t, "episodes": episodes,
+              "threads": threads, "factors": factors, "robot": robot, "env": env,
+              "rl_steps": rl_steps})
+        for p in policies for (a, b) in pairs for t in terrains
+    ]
+    run_cells(cells, attribute_cell, attribute_done, max_retries, log)
+    rows = []
+    for c in cells:
+        with open(os.path.join(c.out, "attribution.json")) as f:
+            a = json.load(f)["attribution"]
+        rows.append({"cell": c.name, "gap": a["gap"], "shares": a["shares"],
+                     "source": a["source"]["mean_distance_m"],
+                     "target": a["target"]["mean_distance_m"]})
+    _write_json(os.path.join(out, "sweep.json"), rows)
+    log(f"sweep: {len(rows)} attributions in {out} (shares in sweep.json)")
+    return rows
+
+
+def _pairs(s: str) -> list[tuple[str, str]]:
+    out = []
+    for p in _list(s):
+        a, sep, b = p.partition(":")
+        if not sep or not a or not b:
+            raise SystemExit(f"sweep: --pairs takes FROM:TO engine pairs, got `{p}`")
+        out.append((a, b))
+    return out
+
+
 def _list(s: str) -> list[str]:
     return [x.strip() for x in s.split(",") if x.strip()]
 
@@ -205,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
         p = sub.add_parser(name)
         p.add_argument("--engines", default="rapier")
         p.add_argument("--terrains", default="flat")
-        p.add_argument("--out", required=name != "attribute")
+        p.add_argument("--out", required=True)
         p.add_argument("--robot", default=None)
         p.add_argument("--env", default=None)
         if name == "train":
@@ -218,13 +281,20 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("--episodes", type=int, default=10)
             p.add_argument("--no-trot", action="store_true")
             p.add_argument("--threads", type=int, default=1)
+        if name == "attribute":
+            p.add_argument("--pairs", required=True, help="FROM:TO engine pairs, comma-separated")
+            p.add_argument("--policies", default="trot", help="`trot` and policy files, comma-separated")
+            p.add_argument("--episodes", type=int, default=10)
+            p.add_argument("--factors", default=None, help="factors, comma-separated (default: every one that differs)")
+            p.add_argument("--threads", type=int, default=1)
+            p.add_argument("--rl-steps", type=int, default=None)
     a = ap.parse_args(argv)
-    if a.command == "attribute":
-        print("sweep: `attribute` is not available: the attribution report (issue 12) has no "
-              "rat-bench command or rat-eval API in this build", file=sys.stderr)
-        return 2
     init_ray(a.address, a.num_cpus)
-    if a.command == "transfer":
+    if a.command == "attribute":
+        attribute_sweep(a.out, _pairs(a.pairs), _list(a.terrains), _list(a.policies), a.episodes,
+                        a.threads, _list(a.factors) if a.factors else None, a.robot, a.env,
+                        a.rl_steps, a.max_retries)
+    elif a.command == "transfer":
         transfer_sweep(a.out, _list(a.engines), _list(a.terrains),
                        _list(a.policies) if a.policies else None, a.episodes, a.no_trot,
                        a.threads, a.robot, a.env, a.max_retries)
