@@ -1,6 +1,7 @@
 //! The physics conformance report: canonical scenes with analytic answers on every engine
 //! (free fall, pendulum period, a box sliding to rest on a slope, a frictionless pendulum's energy
-//! drift at several timesteps), and the rat twin's servo step response and standing settling.
+//! drift at several timesteps, the contact scenes of [`ContactSceneKind`]), and the rat twin's
+//! servo step response and standing settling.
 //!
 //! The canonical scenes come from [`Engine::simulate_canonical`](rat_core::engine::Engine::simulate_canonical);
 //! an engine that does not build them gets the twin's figures alone. The engines run in parallel
@@ -9,8 +10,8 @@
 use crate::error::EvalError;
 use crate::jobs::{self, Engines};
 use rat_core::canonical::{
-    self, BodySample, CanonicalScene, FreeFallSpec, PendulumSpec, SceneComparison, SlidingBoxSpec,
-    StandingSettle, StepResponse,
+    self, BodySample, CONTACT_TIMESTEP_S, CanonicalScene, ContactSceneKind, ContactSceneSpec,
+    FreeFallSpec, PendulumSpec, SceneComparison, SlidingBoxSpec, StandingSettle, StepResponse,
 };
 use rat_core::engine::{EngineId, Registry};
 use rat_core::scene::CompiledScene;
@@ -64,6 +65,9 @@ pub struct EngineConformance {
     pub comparisons: Vec<SceneComparison>,
     /// Energy drift against timestep (empty for an engine without canonical scenes).
     pub drift: Vec<DriftPoint>,
+    /// The contact scenes ([`ContactSceneSpec::default_of`]) with their analytic answers, under
+    /// the engine's calibrated contact mapping (empty for an engine without canonical scenes).
+    pub contact: Vec<SceneComparison>,
     /// The twin's LF knee (faithful twin: LF reel) step response (0.3 rad, in free flight).
     pub servo_step: StepResponse,
     /// The twin standing on flat ground.
@@ -81,8 +85,9 @@ pub struct ConformanceReport {
     pub engines: Vec<EngineConformance>,
 }
 
-/// The figures of the canonical scenes on one engine: comparisons and the drift sweep.
-type CanonicalFigures = (Vec<SceneComparison>, Vec<DriftPoint>);
+/// The figures of the canonical scenes on one engine: comparisons, the drift sweep and the
+/// contact scenes.
+type CanonicalFigures = (Vec<SceneComparison>, Vec<DriftPoint>, Vec<SceneComparison>);
 
 /// The canonical scenes on one engine (`None` when the engine does not build canonical scenes).
 fn canonical_figures(
@@ -139,7 +144,29 @@ fn canonical_figures(
             steps_per_second: (traj.len().saturating_sub(1)) as f64 / cpu.max(1e-9),
         });
     }
-    Ok(Some((comparisons, drift)))
+    let mut contact = vec![];
+    for kind in ContactSceneKind::ALL {
+        let spec = ContactSceneSpec::default_of(kind);
+        let traj = sim(
+            &CanonicalScene::Contact(spec),
+            CONTACT_TIMESTEP_S,
+            spec.duration_s,
+        )?
+        .ok_or_else(missing)?;
+        contact.push(
+            canonical::compare_contact(&spec, g, &traj).unwrap_or_else(|| {
+                let (quantity, analytic) = spec.analytic(g);
+                SceneComparison {
+                    scene: kind.name(),
+                    quantity: format!("{quantity}: no measurement"),
+                    analytic,
+                    measured: f64::NAN,
+                    relative_error: f64::NAN,
+                }
+            }),
+        );
+    }
+    Ok(Some((comparisons, drift, contact)))
 }
 
 /// Everything measured on one engine, the twin on `flat` (the robot of the report on flat ground).
@@ -150,7 +177,8 @@ fn run_engine(
 ) -> Result<EngineConformance, EvalError> {
     let watch = Stopwatch::start();
     let g = flat.robot().simulation.gravity_mps2;
-    let (comparisons, drift) = canonical_figures(engines.registry(), id, g)?.unwrap_or_default();
+    let (comparisons, drift, contact) =
+        canonical_figures(engines.registry(), id, g)?.unwrap_or_default();
     let compiled = engines.compiled(id, flat)?;
     let servo_step = canonical::servo_step_response(compiled.backend()?, flat, 0.3, 0.3)?;
     let standing = canonical::standing_settle(compiled.backend()?, flat)?;
@@ -158,6 +186,7 @@ fn run_engine(
         backend: id,
         comparisons,
         drift,
+        contact,
         servo_step,
         standing,
         cpu_seconds: watch.cpu_seconds(),

@@ -112,6 +112,15 @@ fn the_main_job_writes_both_reports_with_the_trot_and_the_shipped_policies() {
     );
     let rapier = &job.conformance.engines[0];
     assert_eq!(rapier.backend, EngineId::Rapier);
+    // The contact scenes, each within 2 % of its answer (the calibrated mapping).
+    assert_eq!(rapier.contact.len(), 6);
+    assert!(
+        rapier.contact.iter().all(|c| c.relative_error.abs() < 0.02),
+        "{:?}",
+        rapier.contact
+    );
+    let md = std::fs::read_to_string(out.path().join("conformance/report.md")).unwrap();
+    assert!(md.contains("| rapier | step_edge |"), "{md}");
     let summary = main_job_summary(&job);
     assert!(summary.contains("| trot | rapier |"), "{summary}");
     assert!(summary.contains("| rapier | +0.20 % |"), "{summary}");

@@ -27,8 +27,8 @@ use std::f64::consts::PI;
 
 mod contact;
 pub use contact::{
-    CONTACT_BODY_MASS_KG, ContactBody, ContactSceneKind, ContactSceneSpec, compare_contact,
-    default_normal,
+    CONTACT_BODY_MASS_KG, CONTACT_TIMESTEP_S, ContactBody, ContactSceneKind, ContactSceneSpec,
+    compare_contact, default_normal,
 };
 
 /// A body dropped from rest in vacuum (no contact during the run).

@@ -25,6 +25,7 @@ pub fn markdown(r: &ConformanceReport) -> String {
             ));
         }
     }
+    contact_section(&mut s, r);
     s.push_str("\n## Energy drift of a frictionless pendulum (10 s, 1 rad release) against timestep\n\n| engine | timestep (s) | max drift (|dE| / m g L) | period error | steps/s (CPU) |\n|---|---:|---:|---:|---:|\n");
     for e in &r.engines {
         for d in &e.drift {
@@ -56,6 +57,51 @@ pub fn markdown(r: &ConformanceReport) -> String {
         ));
     }
     s
+}
+
+/// The contact scenes: each engine against the analytic answers, then the engines' spread.
+fn contact_section(s: &mut String, r: &ConformanceReport) {
+    if r.engines.iter().all(|e| e.contact.is_empty()) {
+        return;
+    }
+    s.push_str("\n## Contact scenes against analytic answers (30 Hz spring-damper, dt 2 ms, each engine's calibrated mapping)\n\n| engine | scene | quantity | analytic | measured | relative error |\n|---|---|---|---:|---:|---:|\n");
+    for e in &r.engines {
+        for c in &e.contact {
+            s.push_str(&format!(
+                "| {} | {} | {} | {:.5} | {:.5} | {:+.2} % |\n",
+                e.backend,
+                c.scene,
+                c.quantity,
+                c.analytic,
+                c.measured,
+                100.0 * c.relative_error
+            ));
+        }
+    }
+    s.push_str("\nSpread between the engines: `(max - min) / |analytic|` of the measured values (for the sticking box, whose answer is 0, `max - min` of the slip per frictionless slide).\n\n| scene | spread |\n|---|---:|\n");
+    let first = r.engines.iter().find(|e| !e.contact.is_empty());
+    for (k, c) in first.map_or(&[][..], |e| &e.contact[..]).iter().enumerate() {
+        let vals: Vec<f64> = r
+            .engines
+            .iter()
+            .filter_map(|e| e.contact.get(k).map(|c| c.measured))
+            .collect();
+        let (lo, hi) = vals
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            });
+        let scale = if c.analytic == 0.0 {
+            1.0
+        } else {
+            c.analytic.abs()
+        };
+        s.push_str(&format!(
+            "| {} | {:.2} % |\n",
+            c.scene,
+            100.0 * (hi - lo) / scale
+        ));
+    }
 }
 
 /// Writes `report.md`, `report.json` and `energy_drift.svg` into `out`.

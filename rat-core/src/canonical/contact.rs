@@ -115,6 +115,9 @@ pub struct ContactSceneSpec {
     pub duration_s: f64,
 }
 
+/// Timestep of the contact scenes (s): the rat twin's.
+pub const CONTACT_TIMESTEP_S: f64 = 0.002;
+
 /// Mass of a contact scene's body: a quarter of the rat twin (kg).
 pub const CONTACT_BODY_MASS_KG: f64 = 0.0845;
 

@@ -9,8 +9,7 @@ use crate::canonical::{
 };
 use crate::error::BackendError;
 
-/// Timestep of the contact scenes (s): the rat twin's.
-pub const CONTACT_TIMESTEP_S: f64 = 0.002;
+pub use crate::canonical::CONTACT_TIMESTEP_S;
 
 /// Gravity of the contact checks (m/s^2).
 const G: f64 = 9.81;
