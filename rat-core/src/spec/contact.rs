@@ -424,4 +424,33 @@ mod tests {
             e => panic!("{e}"),
         }
     }
+
+    #[test]
+    fn the_calibration_report_robots_load_with_their_model() {
+        use crate::spec::RobotSpec;
+        for (name, text) in [
+            (
+                "rat-contact.toml",
+                include_str!("../../../reports/contact-calibration/rat-contact.toml"),
+            ),
+            (
+                "rat-faithful-contact.toml",
+                include_str!("../../../reports/contact-calibration/rat-faithful-contact.toml"),
+            ),
+        ] {
+            let r = RobotSpec::from_toml_str(text, name).unwrap();
+            let p = r.contact.model.unwrap().parameters();
+            assert_eq!(p.noslip_iterations, 5, "{name}");
+            assert!(
+                (p.normal.static_penetration_m(9.81)
+                    - Preset::Mujoco
+                        .parameters()
+                        .normal
+                        .static_penetration_m(9.81))
+                .abs()
+                    < 1e-8,
+                "{name}"
+            );
+        }
+    }
 }
