@@ -5,9 +5,10 @@ use crate::servo::ServoMode;
 use rat_core::error::BackendError;
 
 /// A compliant (spring-damper) contact for the robot's links, Bullet's `contactStiffness` and
-/// `contactDamping`, instead of its default rigid contact. Not part of the robot spec: the spec
-/// has no contact compliance, so the default is Bullet's own (rigid) contact; this exists to
-/// measure how much of the difference to MuJoCo's soft contacts comes from compliance.
+/// `contactDamping` (and its `restitution`), instead of its default rigid contact. The spec's
+/// contact model compiles into one ([`crate::contact`]); set here in the options, it overrides the
+/// spec's (measurements of how much of the difference to MuJoCo's soft contacts comes from
+/// compliance).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactCompliance {
     /// Contact stiffness (N/m).
@@ -56,7 +57,7 @@ impl std::str::FromStr for ConstraintSolver {
 pub struct PyBulletOptions {
     /// How the spec's servos run in Bullet (default [`ServoMode::Emulated`]).
     pub servo: ServoMode,
-    /// Compliant robot contacts (default `None`: Bullet's rigid contacts).
+    /// Compliant robot contacts (default `None`: the spec's contact model, or Bullet's rigid contacts).
     pub contact_compliance: Option<ContactCompliance>,
     /// Bullet's constraint solver (default [`ConstraintSolver::Dantzig`]: sequential impulse does
     /// not converge on gram-scale links against the 0.3 kg trunk; see the crate docs).
