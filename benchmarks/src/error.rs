@@ -191,6 +191,31 @@ pub enum BenchError {
         /// What was saved, and how to continue.
         what: String,
     },
+    /// The MuJoCo library this build links (`libmujoco.so.3.17.0`) cannot be loaded, so the
+    /// MuJoCo engine cannot run (see [`crate::engines`]).
+    #[error(
+        "the MuJoCo engine needs {library}, which cannot be loaded ({reason}); install it with: scripts/setup-venv.sh",
+        library = library.display()
+    )]
+    MujocoLibrary {
+        /// Where the executables look for the library (their RUNPATH and the library's soname).
+        library: PathBuf,
+        /// The dynamic loader's message.
+        reason: String,
+    },
+    /// `rat-bench`'s sibling executable `rat-bench-mujoco`, which runs the MuJoCo engine, cannot
+    /// be started (see [`crate::engines`]).
+    #[error(
+        "the MuJoCo engine runs in {path}, which cannot be started ({source}); build it with `cargo build --release -p rat-bench --features mujoco` after scripts/setup-venv.sh",
+        path = path.display()
+    )]
+    MujocoExecutable {
+        /// The sibling executable.
+        path: PathBuf,
+        /// The OS error of `exec`.
+        #[source]
+        source: std::io::Error,
+    },
     /// `train --resume` into a directory without a checkpoint.
     #[error(
         "nothing to resume: {checkpoint} does not exist; run without --resume to start training in {dir}",
@@ -245,6 +270,7 @@ impl BenchError {
             | BenchError::OutLocked { .. }
             | BenchError::Write(_) => 6,
             BenchError::Interrupted { .. } => 7,
+            BenchError::MujocoLibrary { .. } | BenchError::MujocoExecutable { .. } => 4,
             BenchError::Argument { .. }
             | BenchError::RunExists { .. }
             | BenchError::NothingToResume { .. } => 2,

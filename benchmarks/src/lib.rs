@@ -3,7 +3,9 @@
 //! live in [`rat_eval`].
 #![warn(missing_docs)]
 
+pub mod app;
 pub mod cli;
+pub mod engines;
 pub mod error;
 pub mod lock;
 pub mod output;

@@ -29,21 +29,53 @@ pub fn builtin() -> Registry {
 /// one thread step at a time. The worker executable is found as `rat_pybullet::worker` describes
 /// (the `rat-bench` CLI hosts its own workers). Results are the same either way.
 pub fn builtin_for_threads(threads: usize) -> Registry {
+    builtin_with_mujoco(threads, linked_mujoco())
+}
+
+/// [`builtin_for_threads`] with the MuJoCo entry given by the caller: `Some(engine)` registers
+/// `engine` as MuJoCo's (its [`id`](rat_core::engine::DynEngine::id) should be
+/// [`EngineId::Mujoco`]), `None` declares MuJoCo missing with its feature. This function does not
+/// refer to the MuJoCo crate, so an executable that calls it rather than [`builtin_for_threads`]
+/// does not link the MuJoCo library: the `rat-bench` CLI passes an engine that hands MuJoCo's
+/// commands to its sibling executable `rat-bench-mujoco`.
+pub fn builtin_with_mujoco(
+    threads: usize,
+    mujoco: Option<std::sync::Arc<dyn rat_core::engine::DynEngine>>,
+) -> Registry {
     let mut r = Registry::empty();
+    let mut mujoco = mujoco;
     for id in EngineId::BUILTIN {
-        register_builtin(&mut r, id, threads);
+        if id == EngineId::Mujoco {
+            // Registering into an empty slot of a distinct id cannot fail.
+            let registered = match mujoco.take() {
+                Some(engine) => r.register(engine),
+                None => {
+                    r.declare_missing(id, feature_of(id));
+                    Ok(())
+                }
+            };
+            debug_assert!(registered.is_ok(), "{registered:?}");
+        } else {
+            register_builtin(&mut r, id, threads);
+        }
     }
     r
 }
 
-/// Registers the built-in engine `id` (MuJoCo, Rapier or PyBullet) if this build has it, else
-/// declares it missing with its feature.
+/// The MuJoCo engine of this build, if it has one.
+fn linked_mujoco() -> Option<std::sync::Arc<dyn rat_core::engine::DynEngine>> {
+    #[cfg(feature = "mujoco")]
+    return Some(std::sync::Arc::new(rat_mujoco::MujocoEngine));
+    #[cfg(not(feature = "mujoco"))]
+    None
+}
+
+/// Registers the built-in engine `id` (Rapier or PyBullet; MuJoCo is
+/// [`builtin_with_mujoco`]'s) if this build has it, else declares it missing with its feature.
 fn register_builtin(r: &mut Registry, id: EngineId, threads: usize) {
     let _ = threads;
     // Registering into a registry that cannot hold the id twice: the ids are distinct.
     let registered: Result<(), rat_core::error::RegistryError> = match id {
-        #[cfg(feature = "mujoco")]
-        EngineId::Mujoco => r.register(std::sync::Arc::new(rat_mujoco::MujocoEngine)),
         #[cfg(feature = "rapier")]
         EngineId::Rapier => r.register(std::sync::Arc::new(rat_rapier::RapierEngine::default())),
         #[cfg(feature = "pybullet")]
@@ -95,5 +127,14 @@ mod tests {
             r.available(),
             "the same engines, placement aside"
         );
+        let without = builtin_with_mujoco(1, None);
+        let ids: Vec<EngineId> = without.entries().iter().map(|e| e.id()).collect();
+        assert_eq!(
+            ids,
+            EngineId::BUILTIN,
+            "report order, MuJoCo declared missing"
+        );
+        let e = without.parse("mujoco").unwrap_err().to_string();
+        assert!(e.contains("--features mujoco"), "{e}");
     }
 }

@@ -3,7 +3,8 @@
 use super::{SpecArgs, print_json, terrain};
 use crate::error::BenchError;
 use clap::Args;
-use rat_eval::registry::builtin;
+use rat_core::engine::{EngineId, Registry};
+use rat_core::error::RegistryError;
 use rat_eval::rollout::bench_step;
 
 /// Measure raw engine steps/s against env steps/s on one backend and terrain.
@@ -26,6 +27,22 @@ pub struct BenchStepArgs {
     pub specs: SpecArgs,
 }
 
+impl BenchStepArgs {
+    /// The engine `--backend` names, in `registry`.
+    ///
+    /// # Errors
+    /// [`RegistryError`] for an unknown engine or one this build left out.
+    pub fn engine(&self, registry: &Registry) -> Result<EngineId, RegistryError> {
+        registry.parse(&self.backend)
+    }
+}
+
+impl super::EngineArgs for BenchStepArgs {
+    fn engines(&self, registry: &Registry) -> Result<Vec<EngineId>, RegistryError> {
+        Ok(vec![self.engine(registry)?])
+    }
+}
+
 /// Runs the command.
 ///
 /// # Errors
@@ -38,8 +55,8 @@ pub fn run(a: BenchStepArgs) -> Result<(), BenchError> {
         10_000_000,
         "the env's joint targets of a round are precomputed; 1e7 steps are minutes of Rapier time",
     )?;
-    let registry = builtin();
-    let engine = registry.parse(&a.backend)?;
+    let registry = crate::engines::registry(1);
+    let engine = a.engine(&registry)?;
     let specs = a.specs.load()?;
     let mut env_spec = specs.env.clone();
     env_spec.episode.max_rl_steps = rat_core::limits::MAX_RL_STEPS;

@@ -3,9 +3,10 @@
 use super::{SpecArgs, print_json};
 use crate::error::BenchError;
 use clap::Args;
+use rat_core::engine::{EngineId, Registry};
+use rat_core::error::RegistryError;
 use rat_core::spec::TerrainSpec;
 use rat_eval::conformance;
-use rat_eval::registry::builtin_for_threads;
 use rat_eval::render::conformance::{markdown, write};
 use std::path::PathBuf;
 
@@ -29,14 +30,20 @@ pub struct ConformanceArgs {
     pub specs: SpecArgs,
 }
 
+impl super::EngineArgs for ConformanceArgs {
+    fn engines(&self, registry: &Registry) -> Result<Vec<EngineId>, RegistryError> {
+        registry.parse_list(&self.backends)
+    }
+}
+
 /// Runs the command.
 ///
 /// # Errors
 /// [`BenchError`] for bad arguments or specs, an unavailable engine, a failed scene or an
 /// unwritable report.
 pub fn run(a: ConformanceArgs) -> Result<(), BenchError> {
-    let registry = builtin_for_threads(a.threads);
-    let engines = registry.parse_list(&a.backends)?;
+    let registry = crate::engines::registry(a.threads);
+    let engines = super::EngineArgs::engines(&a, &registry)?;
     let specs = a.specs.load()?;
     let flat = specs.compile(specs.scene(&TerrainSpec::named("flat")?), specs.env.clone())?;
     super::check_threads(a.threads)?;

@@ -3,9 +3,10 @@
 use super::{SpecArgs, print_json, terrain};
 use crate::error::BenchError;
 use clap::Args;
+use rat_core::engine::{EngineId, Registry};
+use rat_core::error::RegistryError;
 use rat_eval::evaluate::{EvalConfig, evaluate};
 use rat_eval::policy::expand_policies;
-use rat_eval::registry::builtin_for_threads;
 use rat_eval::render::tables::evaluation_markdown;
 
 /// Evaluate policies deterministically over seeds F..F+N with the evaluation start noise: pass
@@ -41,6 +42,22 @@ pub struct EvaluateArgs {
     pub policies: Vec<String>,
 }
 
+impl EvaluateArgs {
+    /// The engine `--backend` names, in `registry`.
+    ///
+    /// # Errors
+    /// [`RegistryError`] for an unknown engine or one this build left out.
+    pub fn engine(&self, registry: &Registry) -> Result<EngineId, RegistryError> {
+        registry.parse(&self.backend)
+    }
+}
+
+impl super::EngineArgs for EvaluateArgs {
+    fn engines(&self, registry: &Registry) -> Result<Vec<EngineId>, RegistryError> {
+        Ok(vec![self.engine(registry)?])
+    }
+}
+
 /// Runs the command.
 ///
 /// # Errors
@@ -56,9 +73,9 @@ pub fn run(a: EvaluateArgs) -> Result<(), BenchError> {
     let specs = a.specs.load()?;
     let scene = specs.scene(&terrain(&a.terrain)?);
     specs.compile(scene.clone(), specs.env.clone())?;
-    let registry = builtin_for_threads(a.threads);
+    let registry = crate::engines::registry(a.threads);
     let cfg = EvalConfig {
-        engine: registry.parse(&a.backend)?,
+        engine: a.engine(&registry)?,
         scene,
         env: specs.env.clone(),
         episodes: a.episodes,

@@ -3,10 +3,11 @@
 use super::{SpecArgs, terrain};
 use crate::error::BenchError;
 use clap::Args;
+use rat_core::engine::{EngineId, Registry};
+use rat_core::error::RegistryError;
 use rat_eval::EvalError;
 use rat_eval::gait::trace_policy;
 use rat_eval::policy::expand_policies;
-use rat_eval::registry::builtin;
 use rat_eval::render::gait::write_figures;
 use std::path::PathBuf;
 
@@ -34,14 +35,30 @@ pub struct GaitArgs {
     pub policies: Vec<String>,
 }
 
+impl GaitArgs {
+    /// The engine `--backend` names, in `registry`.
+    ///
+    /// # Errors
+    /// [`RegistryError`] for an unknown engine or one this build left out.
+    pub fn engine(&self, registry: &Registry) -> Result<EngineId, RegistryError> {
+        registry.parse(&self.backend)
+    }
+}
+
+impl super::EngineArgs for GaitArgs {
+    fn engines(&self, registry: &Registry) -> Result<Vec<EngineId>, RegistryError> {
+        Ok(vec![self.engine(registry)?])
+    }
+}
+
 /// Runs the command.
 ///
 /// # Errors
 /// [`BenchError`] for bad arguments, specs or policies, an unavailable engine, a failed episode or
 /// an unwritable output.
 pub fn run(a: GaitArgs) -> Result<(), BenchError> {
-    let registry = builtin();
-    let engine = registry.parse(&a.backend)?;
+    let registry = crate::engines::registry(1);
+    let engine = a.engine(&registry)?;
     let specs = a.specs.load()?;
     let terrain = terrain(&a.terrain)?;
     let scene = specs.scene(&terrain);

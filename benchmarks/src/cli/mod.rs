@@ -30,6 +30,22 @@ use rat_core::spec::{EnvSpec, RobotSpec, Scene, TerrainSpec};
 use rat_eval::report::ReportSpecs;
 use std::path::{Path, PathBuf};
 
+/// The engines a command's arguments ask for (`--backend`, `--backends`, `--engines`, with their
+/// defaults; `all` is every engine of the registry). Each command's `run` resolves its engines
+/// through this method, and [`crate::app`] through the same one before any work starts, to hand
+/// commands that ask for MuJoCo to `rat-bench-mujoco` ([`crate::engines`]).
+pub trait EngineArgs {
+    /// The engines, in the order the command runs them.
+    ///
+    /// # Errors
+    /// [`RegistryError`](rat_core::error::RegistryError) for an unknown engine, one this build
+    /// left out, a repeated one or an empty list.
+    fn engines(
+        &self,
+        registry: &rat_core::engine::Registry,
+    ) -> Result<Vec<rat_core::engine::EngineId>, rat_core::error::RegistryError>;
+}
+
 /// The robot and env spec arguments.
 #[derive(Args, Debug, Clone, Default)]
 pub struct SpecArgs {

@@ -4,9 +4,10 @@
 use super::{check_count, print_json, rl_steps_u32};
 use crate::error::BenchError;
 use clap::Args;
+use rat_core::engine::{EngineId, Registry};
+use rat_core::error::RegistryError;
 use rat_core::spec::TerrainSpec;
 use rat_eval::open_loop::{AuthorsReference, OpenLoopPlan, OpenLoopTable, Twin};
-use rat_eval::registry::builtin;
 use std::path::PathBuf;
 
 /// The most noisy starts per cell (`--starts`).
@@ -44,14 +45,20 @@ pub struct OpenLoopArgs {
     pub json: bool,
 }
 
+impl super::EngineArgs for OpenLoopArgs {
+    fn engines(&self, registry: &Registry) -> Result<Vec<EngineId>, RegistryError> {
+        registry.parse_list(&self.backends)
+    }
+}
+
 /// Runs the command.
 ///
 /// # Errors
 /// [`BenchError`] for bad arguments, an unknown engine or terrain, an unreadable reference file, a
 /// failed episode or an unwritable output.
 pub fn run(a: OpenLoopArgs) -> Result<(), BenchError> {
-    let registry = builtin();
-    let engines = registry.parse_list(&a.backends)?;
+    let registry = crate::engines::registry(1);
+    let engines = super::EngineArgs::engines(&a, &registry)?;
     let mut twins = vec![];
     for name in a.twins.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let twin = Twin::parse(name).ok_or_else(|| BenchError::Argument {

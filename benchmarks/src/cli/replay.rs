@@ -5,9 +5,10 @@
 use super::{SpecArgs, print_json, rl_steps_u32, terrain};
 use crate::error::BenchError;
 use clap::Args;
+use rat_core::engine::{EngineId, Registry};
+use rat_core::error::RegistryError;
 use rat_eval::EvalError;
 use rat_eval::policy::PolicySource;
-use rat_eval::registry::builtin;
 use rat_eval::replay::{self, DEFAULT_FRAME_RATE_HZ, ReplayConfig, page};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -44,6 +45,12 @@ pub struct ReplayArgs {
     /// Robot and env spec files.
     #[command(flatten)]
     pub specs: SpecArgs,
+}
+
+impl super::EngineArgs for ReplayArgs {
+    fn engines(&self, registry: &Registry) -> Result<Vec<EngineId>, RegistryError> {
+        registry.parse_list(&self.engines)
+    }
 }
 
 /// One engine's run in the JSON output.
@@ -108,8 +115,8 @@ fn policy(arg: &str) -> Result<PolicySource, BenchError> {
 /// or an unwritable output.
 pub fn run(a: ReplayArgs) -> Result<(), BenchError> {
     let t0 = Instant::now();
-    let registry = builtin();
-    let engines = registry.parse_list(&a.engines)?;
+    let registry = crate::engines::registry(1);
+    let engines = super::EngineArgs::engines(&a, &registry)?;
     let policy = policy(&a.policy)?;
     let specs = a.specs.load()?;
     let scene = specs.scene(&terrain(&a.terrain)?);

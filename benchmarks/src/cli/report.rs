@@ -3,7 +3,8 @@
 use super::{SpecArgs, print_json, terrains};
 use crate::error::BenchError;
 use clap::Args;
-use rat_eval::registry::builtin_for_threads;
+use rat_core::engine::{EngineId, Registry};
+use rat_core::error::RegistryError;
 use rat_eval::render::tables::{
     TrotStatsRow, main_job_summary, rollout_markdown, trot_stats_markdown,
 };
@@ -49,6 +50,12 @@ pub struct ReportArgs {
     pub specs: SpecArgs,
 }
 
+impl super::EngineArgs for ReportArgs {
+    fn engines(&self, registry: &Registry) -> Result<Vec<EngineId>, RegistryError> {
+        registry.parse_list(&self.backends)
+    }
+}
+
 /// Runs the command.
 ///
 /// # Errors
@@ -59,8 +66,8 @@ pub fn run(a: ReportArgs) -> Result<(), BenchError> {
     if let Some(n) = a.rl_steps {
         super::rl_steps_u32(u64::from(n))?;
     }
-    let registry = builtin_for_threads(a.threads);
-    let engines = registry.parse_list(&a.backends)?;
+    let registry = crate::engines::registry(a.threads);
+    let engines = super::EngineArgs::engines(&a, &registry)?;
     let specs = a.specs.load()?.report(terrains(&a.terrains)?)?;
     if a.trot_only {
         let rl_steps = a.rl_steps.unwrap_or(200);

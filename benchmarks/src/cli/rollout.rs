@@ -3,9 +3,10 @@
 use super::{SpecArgs, print_json, rl_steps_u32, terrain};
 use crate::error::BenchError;
 use clap::Args;
+use rat_core::engine::{EngineId, Registry};
+use rat_core::error::RegistryError;
 use rat_core::policy::Policy;
 use rat_core::spec::EnvSpec;
-use rat_eval::registry::builtin;
 use rat_eval::rollout::rollout_report;
 use rat_policies::OpenLoopTrot;
 use rat_policies::checkpoint::PolicyFile;
@@ -35,6 +36,22 @@ pub struct RolloutArgs {
     /// Robot and env spec files.
     #[command(flatten)]
     pub specs: SpecArgs,
+}
+
+impl RolloutArgs {
+    /// The engine `--backend` names, in `registry`.
+    ///
+    /// # Errors
+    /// [`RegistryError`] for an unknown engine or one this build left out.
+    pub fn engine(&self, registry: &Registry) -> Result<EngineId, RegistryError> {
+        registry.parse(&self.backend)
+    }
+}
+
+impl super::EngineArgs for RolloutArgs {
+    fn engines(&self, registry: &Registry) -> Result<Vec<EngineId>, RegistryError> {
+        Ok(vec![self.engine(registry)?])
+    }
 }
 
 /// The policy of `--policy` and, for a policy file, the env spec it was trained in.
@@ -69,8 +86,8 @@ pub fn run(a: RolloutArgs) -> Result<(), BenchError> {
     let mut env_spec = trained_in.unwrap_or_else(|| specs.env.clone());
     env_spec.episode.max_rl_steps = rl_steps_u32(a.rl_steps)?;
     let scene = specs.compile(specs.scene(&terrain(&a.terrain)?), env_spec)?;
-    let registry = builtin();
-    let compiled = registry.compile(registry.parse(&a.backend)?, &scene)?;
+    let registry = crate::engines::registry(1);
+    let compiled = registry.compile(a.engine(&registry)?, &scene)?;
     let report = rollout_report(compiled.as_ref(), p.as_mut(), &a.policy, a.seed)?;
     if a.json {
         print_json(&report)?;

@@ -4,9 +4,9 @@ use super::{SpecArgs, print_json, terrain};
 use crate::error::BenchError;
 use crate::train::{TrainOptions, TrainSummary, load_randomization, train};
 use clap::Args;
-use rat_core::engine::AnyEngine;
+use rat_core::engine::{AnyEngine, EngineId, Registry};
+use rat_core::error::RegistryError;
 use rat_core::spec::ActionSpace;
-use rat_eval::registry::builtin_for_threads;
 use rat_policies::{PpoConfig, TrainSetup};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -69,6 +69,22 @@ pub struct TrainArgs {
     pub specs: SpecArgs,
 }
 
+impl TrainArgs {
+    /// The engine `--backend` names, in `registry`.
+    ///
+    /// # Errors
+    /// [`RegistryError`] for an unknown engine or one this build left out.
+    pub fn engine(&self, registry: &Registry) -> Result<EngineId, RegistryError> {
+        registry.parse(&self.backend)
+    }
+}
+
+impl super::EngineArgs for TrainArgs {
+    fn engines(&self, registry: &Registry) -> Result<Vec<EngineId>, RegistryError> {
+        Ok(vec![self.engine(registry)?])
+    }
+}
+
 /// Runs the command.
 ///
 /// # Errors
@@ -129,6 +145,10 @@ pub fn run(a: TrainArgs) -> Result<(), BenchError> {
         seed: a.seed,
         num_envs: a.envs,
     };
+    // One env per worker thread; PyBullet's envs then run in worker processes (one each), as the
+    // GIL would let one env step at a time in this process.
+    let registry = crate::engines::registry(a.envs);
+    let engine = registry.get(a.engine(&registry)?)?.clone();
     let opts = TrainOptions {
         rl_steps: a.rl_steps,
         out: a.out,
@@ -138,10 +158,6 @@ pub fn run(a: TrainArgs) -> Result<(), BenchError> {
         progress: true,
         snapshot_every: a.snapshot_every,
     };
-    // One env per worker thread; PyBullet's envs then run in worker processes (one each), as the
-    // GIL would let one env step at a time in this process.
-    let registry = builtin_for_threads(a.envs);
-    let engine = registry.get(registry.parse(&a.backend)?)?.clone();
     // `--out` is created, checked writable and locked before any work: a second run into it, or
     // an unwritable directory, is an error now rather than after the training.
     let _lock = crate::lock::OutLock::acquire(&opts.out)?;

@@ -3,8 +3,9 @@
 use super::{SpecArgs, print_json, terrains};
 use crate::error::BenchError;
 use clap::Args;
+use rat_core::engine::{EngineId, Registry};
+use rat_core::error::RegistryError;
 use rat_eval::policy::{PolicySource, discover_policies};
-use rat_eval::registry::builtin_for_threads;
 use rat_eval::transfer::{self, TransferConfig};
 use std::path::{Path, PathBuf};
 
@@ -45,6 +46,12 @@ pub struct TransferArgs {
     pub specs: SpecArgs,
 }
 
+impl super::EngineArgs for TransferArgs {
+    fn engines(&self, registry: &Registry) -> Result<Vec<EngineId>, RegistryError> {
+        registry.parse_list(&self.backends)
+    }
+}
+
 /// Runs the command.
 ///
 /// # Errors
@@ -53,8 +60,8 @@ pub struct TransferArgs {
 pub fn run(a: TransferArgs) -> Result<(), BenchError> {
     super::check_episodes(a.episodes)?;
     super::check_threads(a.threads)?;
-    let registry = builtin_for_threads(a.threads);
-    let engines = registry.parse_list(&a.backends)?;
+    let registry = crate::engines::registry(a.threads);
+    let engines = super::EngineArgs::engines(&a, &registry)?;
     let specs = a.specs.load()?.report(terrains(&a.terrains)?)?;
     let mut policies = vec![];
     if !a.no_trot {
