@@ -138,6 +138,23 @@ fn children(parent: u32) -> Vec<u32> {
 
 #[test]
 fn training_with_two_envs_runs_two_workers_and_a_killed_worker_ends_the_run_cleanly() {
+    a_failed_worker_ends_the_training_cleanly(libc::SIGKILL, None, "worker process is gone");
+}
+
+#[test]
+fn a_stopped_worker_ends_the_training_cleanly_after_the_reply_timeout() {
+    a_failed_worker_ends_the_training_cleanly(libc::SIGSTOP, Some("2"), "gave no reply in 2.0 s");
+}
+
+/// Trains on PyBullet with two envs (two worker processes), sends `signal` to the second worker
+/// once a checkpoint exists, and checks that the run ends within a bound with exit code 5 and an
+/// error naming the environment, the episode and `needle`, leaving no worker behind.
+/// `timeout_s` sets `$RAT_PYBULLET_WORKER_TIMEOUT_S`.
+fn a_failed_worker_ends_the_training_cleanly(
+    signal: libc::c_int,
+    timeout_s: Option<&str>,
+    needle: &str,
+) {
     use std::io::Read;
     use std::time::{Duration, Instant};
     let dir = tempfile::tempdir().unwrap();
@@ -157,7 +174,11 @@ fn training_with_two_envs_runs_two_workers_and_a_killed_worker_ends_the_run_clea
     std::fs::write(&p, ppo).unwrap();
     std::fs::write(&e, env).unwrap();
     let out = dir.path().join("run");
-    let mut child = rat_bench()
+    let mut command = rat_bench();
+    if let Some(t) = timeout_s {
+        command.env(rat_pybullet::worker::TIMEOUT_ENV, t);
+    }
+    let mut child = command
         .args([
             "train",
             "--backend",
@@ -188,9 +209,9 @@ fn training_with_two_envs_runs_two_workers_and_a_killed_worker_ends_the_run_clea
     // One worker process per parallel env.
     let workers = children(child.id());
     assert_eq!(workers.len(), 2, "worker processes: {workers:?}");
-    // SAFETY: SIGKILL to a worker process of the child this test started.
+    // SAFETY: a signal to a worker process of the child this test started.
     unsafe {
-        libc::kill(workers[1] as libc::pid_t, libc::SIGKILL);
+        libc::kill(workers[1] as libc::pid_t, signal);
     }
     let t1 = Instant::now();
     let status = loop {
@@ -212,18 +233,17 @@ fn training_with_two_envs_runs_two_workers_and_a_killed_worker_ends_the_run_clea
         .unwrap();
     assert_eq!(status.code(), Some(5), "{stderr}");
     assert!(
-        stderr.contains("environment ")
-            && stderr.contains(", episode ")
-            && stderr.contains("worker process is gone"),
+        stderr.contains("environment ") && stderr.contains(", episode ") && stderr.contains(needle),
         "{stderr}"
     );
     assert!(!stderr.contains("panicked"), "{stderr}");
-    // The surviving worker does not outlive the run.
+    // No worker outlives the run (the stopped one is killed).
     std::thread::sleep(Duration::from_millis(500));
-    let stat = std::fs::read_to_string(format!("/proc/{}/stat", workers[0])).unwrap_or_default();
-    assert!(
-        stat.is_empty() || stat.contains(") Z"),
-        "worker {} outlived the run: {stat}",
-        workers[0]
-    );
+    for w in workers {
+        let stat = std::fs::read_to_string(format!("/proc/{w}/stat")).unwrap_or_default();
+        assert!(
+            stat.is_empty() || stat.contains(") Z"),
+            "worker {w} outlived the run: {stat}"
+        );
+    }
 }

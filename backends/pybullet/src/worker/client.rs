@@ -1,6 +1,7 @@
 //! [`PyBulletWorker`]: the parent's side of the protocol.
 
 use super::codec::{In, Out, protocol_error, read_frame, write_frame};
+use super::deadline::{Deadline, INIT_TIMEOUT_S, Timed, reply_timeout_from_env};
 use super::{
     OP_BODY_POSES, OP_CONTACT_POINTS, OP_INIT, OP_QUIT, OP_RAW_STEP, OP_RESET, OP_RESTORE,
     OP_SNAPSHOT, OP_STEP, WORKER_ARG, worker_executable,
@@ -19,6 +20,7 @@ use std::path::Path;
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 static NEXT_UID: AtomicU64 = AtomicU64::new(1);
 
@@ -50,11 +52,23 @@ impl Drop for WorkerHandle {
 ///
 /// Each instance owns one worker process; a thread owning an instance steps in parallel with the
 /// other threads' workers.
+///
+/// # A worker that fails
+/// Every reply is awaited at most [`reply_timeout`](Self::reply_timeout) (default
+/// [`DEFAULT_REPLY_TIMEOUT_S`](super::DEFAULT_REPLY_TIMEOUT_S), `$RAT_PYBULLET_WORKER_TIMEOUT_S`;
+/// the `INIT` reply at least [`INIT_TIMEOUT_S`](super::INIT_TIMEOUT_S)), and a frame longer than
+/// [`MAX_FRAME_BYTES`](super::MAX_FRAME_BYTES) is garbage. A worker that died (killed, exited),
+/// gave no reply in time, or garbled the pipe is killed, and this call and every later one fail
+/// with [`BackendError::Engine`] saying which (with its pid); the owner (the trainer, the job
+/// runner) adds which environment and episode it was.
 pub struct PyBulletWorker {
     uid: u64,
     child: Child,
-    writer: BufWriter<ChildStdin>,
-    reader: BufReader<ChildStdout>,
+    writer: BufWriter<Timed<ChildStdin>>,
+    reader: BufReader<Timed<ChildStdout>>,
+    reply_timeout: Duration,
+    /// Why the worker is unusable, once it is.
+    broken: Option<String>,
     request: Out,
     reply: Vec<u8>,
     targets: [f64; NUM_JOINTS],
@@ -119,6 +133,7 @@ impl PyBulletWorker {
     /// [`BackendError::Engine`] when the process cannot be started or breaks the protocol; what
     /// the worker's [`PyBulletBackend::from_model`](crate::PyBulletBackend::from_model) returns.
     pub fn spawn_model(exe: &Path, model: &PyBulletModel) -> Result<PyBulletWorker, BackendError> {
+        let reply_timeout = reply_timeout_from_env()?;
         let mut child = Command::new(exe)
             .arg(WORKER_ARG)
             .stdin(Stdio::piped())
@@ -139,8 +154,10 @@ impl PyBulletWorker {
         let mut w = PyBulletWorker {
             uid: NEXT_UID.fetch_add(1, Ordering::Relaxed),
             child,
-            writer: BufWriter::new(stdin),
-            reader: BufReader::new(stdout),
+            writer: BufWriter::new(Timed::new(stdin)),
+            reader: BufReader::new(Timed::new(stdout)),
+            reply_timeout,
+            broken: None,
             request: Out::default(),
             reply: Vec::new(),
             targets: [0.0; NUM_JOINTS],
@@ -149,13 +166,24 @@ impl PyBulletWorker {
         };
         w.begin();
         w.request.model(model);
-        w.call(OP_INIT)?;
+        let init = w.reply_timeout.max(Duration::from_secs_f64(INIT_TIMEOUT_S));
+        w.call_within(OP_INIT, init)?;
         Ok(w)
     }
 
     /// The worker's process id.
     pub fn pid(&self) -> u32 {
         self.child.id()
+    }
+
+    /// The bound on one reply of the worker (after `INIT`).
+    pub fn reply_timeout(&self) -> Duration {
+        self.reply_timeout
+    }
+
+    /// Sets the bound on one reply of the worker.
+    pub fn set_reply_timeout(&mut self, timeout: Duration) {
+        self.reply_timeout = timeout;
     }
 
     fn begin(&mut self) {
@@ -171,16 +199,74 @@ impl PyBulletWorker {
     }
 
     fn call(&mut self, op: u8) -> Result<(), BackendError> {
-        let dead = |e: std::io::Error| BackendError::Engine {
-            backend: BACKEND.into(),
-            message: format!("the worker process is gone ({e})"),
+        self.call_within(op, self.reply_timeout)
+    }
+
+    /// Sends the request and awaits the reply for at most `timeout`; a worker that fails is
+    /// killed and marked broken (see the type's docs).
+    fn call_within(&mut self, op: u8, timeout: Duration) -> Result<(), BackendError> {
+        if let Some(why) = &self.broken {
+            return Err(self.error(why.clone()));
+        }
+        let deadline = Deadline(Instant::now() + timeout);
+        self.writer.get_mut().deadline = deadline;
+        self.reader.get_mut().deadline = deadline;
+        let status = match write_frame(&mut self.writer, op, &self.request.0)
+            .and_then(|()| read_frame(&mut self.reader, &mut self.reply))
+        {
+            Ok(status) => status,
+            Err(e) => {
+                let why = match e.kind() {
+                    std::io::ErrorKind::TimedOut => format!(
+                        "the worker process gave no reply in {:.1} s (a healthy one answers in milliseconds; ${} sets the bound), so it was killed",
+                        timeout.as_secs_f64(),
+                        super::TIMEOUT_ENV
+                    ),
+                    std::io::ErrorKind::InvalidData => {
+                        format!("the worker process garbled the pipe ({e}), so it was killed")
+                    }
+                    _ => format!("the worker process is gone ({e}{})", self.exit_status()),
+                };
+                return Err(self.fail(why));
+            }
         };
-        write_frame(&mut self.writer, op, &self.request.0).map_err(dead)?;
-        let status = read_frame(&mut self.reader, &mut self.reply).map_err(dead)?;
         if status == 0 {
             Ok(())
+        } else if status == 1 {
+            In(&self.reply)
+                .error()
+                .map_or_else(|m| Err(self.fail(format!("worker protocol: {m}"))), Err)
         } else {
-            Err(In(&self.reply).error().map_err(protocol_error)?)
+            Err(self.fail(format!(
+                "the worker process garbled the pipe (reply status {status}), so it was killed"
+            )))
+        }
+    }
+
+    /// How the worker process ended, if it has (`", exited with ..."`), for the message.
+    fn exit_status(&mut self) -> String {
+        // A killed or exited worker has closed the pipe already; give it a moment to be reaped.
+        for _ in 0..50 {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return format!("; it {status}");
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        String::new()
+    }
+
+    /// Kills the worker, marks it broken with `why`, and returns the error.
+    fn fail(&mut self, why: String) -> BackendError {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        self.broken = Some(why.clone());
+        self.error(why)
+    }
+
+    fn error(&self, why: String) -> BackendError {
+        BackendError::Engine {
+            backend: BACKEND.into(),
+            message: format!("{why} (worker pid {})", self.child.id()),
         }
     }
 
@@ -193,8 +279,12 @@ impl PyBulletWorker {
 
 impl Drop for PyBulletWorker {
     fn drop(&mut self) {
-        self.begin();
-        let _ = self.call(OP_QUIT);
+        if self.broken.is_none() {
+            self.begin();
+            // A worker that does not acknowledge QUIT in time is killed (by `fail`).
+            let quit = self.reply_timeout.min(Duration::from_secs(10));
+            let _ = self.call_within(OP_QUIT, quit);
+        }
         let _ = self.child.wait();
     }
 }

@@ -474,6 +474,15 @@ pub(crate) fn read_frame(r: &mut impl Read, buf: &mut Vec<u8>) -> std::io::Resul
     let mut head = [0u8; 5];
     r.read_exact(&mut head)?;
     let len = u32::from_le_bytes([head[0], head[1], head[2], head[3]]) as usize;
+    if len > super::MAX_FRAME_BYTES {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "a frame announces {len} bytes, more than the {} any request or reply has",
+                super::MAX_FRAME_BYTES
+            ),
+        ));
+    }
     buf.resize(len, 0);
     r.read_exact(buf)?;
     Ok(head[4])
@@ -506,6 +515,28 @@ pub(crate) fn protocol_error(message: String) -> BackendError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_shipped_model_fits_a_frame_and_a_longer_frame_is_refused() {
+        use rat_core::scene::CompiledScene;
+        let mut largest = 0;
+        for name in rat_core::spec::TerrainSpec::NAMES {
+            let scene = CompiledScene::shipped(name).unwrap();
+            let model = PyBulletModel::compile(&scene, Default::default()).unwrap();
+            let mut o = Out::default();
+            o.model(&model);
+            largest = largest.max(o.0.len());
+        }
+        assert!(
+            largest > 0 && largest * 16 < crate::worker::MAX_FRAME_BYTES,
+            "{largest} bytes"
+        );
+        let mut garbled: &[u8] = &[0xff, 0xff, 0xff, 0xff, 0];
+        let mut buf = Vec::new();
+        let e = read_frame(&mut garbled, &mut buf).unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
+        assert!(buf.capacity() < 1024, "nothing allocated for the garbage");
+    }
 
     #[test]
     fn frames_and_errors_round_trip() {

@@ -41,10 +41,20 @@
 mod client;
 mod codec;
 mod codec_faithful;
+mod deadline;
 mod server;
 
 pub use client::{PyBulletWorker, PyBulletWorkerSnapshot};
+pub use deadline::{
+    DEFAULT_REPLY_TIMEOUT_S, INIT_TIMEOUT_S, TIMEOUT_ENV, TIMEOUT_RANGE_S, parse_reply_timeout,
+    reply_timeout_from_env,
+};
 pub use server::serve;
+
+/// The longest frame of the protocol (bytes): larger than any request or reply (the biggest, a
+/// model with a heightfield terrain, is well under 1 MiB), so a longer announced length is a
+/// garbled pipe, refused before allocating it.
+pub const MAX_FRAME_BYTES: usize = 64 << 20;
 
 #[cfg(doc)]
 use crate::PyBulletModel;
