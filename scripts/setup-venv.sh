@@ -22,6 +22,20 @@ if ! "$py" -c 'import sys; sys.exit(0 if sys.version_info[:2] in ((3, 10), (3, 1
   echo "setup-venv: $py is $("$py" --version 2>&1); pybullet 3.2.7 has wheels for CPython 3.10/3.11 only (set RAT_PYTHON)" >&2
   exit 1
 fi
+# A venv made by another Python (pyvenv.cfg's version) would install wheels the build cannot load:
+# say so, with the command that recreates it, rather than failing later.
+if [ -f "$venv/pyvenv.cfg" ]; then
+  cfg_field() { sed -n "s/^[[:space:]]*$1[[:space:]]*=[[:space:]]*//p" "$venv/pyvenv.cfg" | head -n 1; }
+  made="$(cfg_field version)"
+  [ -n "$made" ] || made="$(cfg_field version_info)"
+  made_by="$(cfg_field executable)"
+  [ -n "$made_by" ] || made_by="$(cfg_field home)"
+  want="$("$py" -c 'import sys; print("%d.%d" % sys.version_info[:2])')"
+  if [ "$(printf '%s' "$made" | cut -d. -f1-2)" != "$want" ]; then
+    echo "setup-venv: $venv was made by Python ${made:-of unknown version}${made_by:+ ($made_by)}, but this build needs one made by CPython $want ($py); recreate it: rm -rf $venv && ${RAT_PYTHON:+RAT_PYTHON=$RAT_PYTHON }scripts/setup-venv.sh" >&2
+    exit 1
+  fi
+fi
 if [ ! -x "$venv/bin/python" ]; then
   "$py" -m venv "$venv" || { echo "setup-venv: creating the venv failed; install python3-venv" >&2; exit 1; }
 fi

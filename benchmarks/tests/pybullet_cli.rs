@@ -93,6 +93,76 @@ fn missing_venv_is_a_clean_error_naming_the_setup_script() {
 }
 
 #[test]
+fn a_venv_made_by_another_python_is_a_clear_error_naming_it_and_the_fix() {
+    let dir = tempfile::tempdir().unwrap();
+    let venv = dir.path().join(".venv");
+    std::fs::create_dir_all(venv.join("bin")).unwrap();
+    std::fs::write(venv.join("bin/python3"), "").unwrap();
+    std::fs::write(
+        venv.join("pyvenv.cfg"),
+        "home = /opt/py312/bin\ninclude-system-site-packages = false\nversion = 3.12.4\nexecutable = /opt/py312/bin/python3.12\n",
+    )
+    .unwrap();
+    let out = rat_bench()
+        .args(["rollout", "--backend", "pybullet", "--rl-steps", "1"])
+        .env("RAT_VENV", &venv)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(4), "{stderr}");
+    let expected = format!(
+        "rat-bench: error: pybullet: found the venv {v} made by Python 3.12.4 (/opt/py312/bin/python3.12), but this build needs a venv made by CPython 3.11",
+        v = venv.display()
+    );
+    assert!(stderr.starts_with(&expected), "{stderr}");
+    let fix = format!("install it with: rm -rf {} && ", venv.display());
+    assert!(
+        stderr.contains(&fix) && stderr.trim_end().ends_with("scripts/setup-venv.sh"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+}
+
+#[test]
+fn setup_venv_refuses_a_venv_made_by_another_python_and_names_the_fix() {
+    // The script copied into a fake checkout whose .venv was made by Python 3.12: it stops before
+    // creating or installing anything.
+    let dir = tempfile::tempdir().unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    std::fs::create_dir_all(dir.path().join("scripts")).unwrap();
+    std::fs::create_dir_all(dir.path().join(".venv")).unwrap();
+    std::fs::copy(
+        root.join("scripts/setup-venv.sh"),
+        dir.path().join("scripts/setup-venv.sh"),
+    )
+    .unwrap();
+    let cfg = dir.path().join(".venv/pyvenv.cfg");
+    std::fs::write(
+        &cfg,
+        "home = /opt/py312/bin\nversion = 3.12.4\nexecutable = /opt/py312/bin/python3.12\n",
+    )
+    .unwrap();
+    let out = Command::new("bash")
+        .arg(dir.path().join("scripts/setup-venv.sh"))
+        .env_remove("RAT_PYTHON")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let venv = dir.path().join(".venv");
+    let expected = format!(
+        "setup-venv: {v} was made by Python 3.12.4 (/opt/py312/bin/python3.12), but this build needs one made by CPython 3.11 (/usr/bin/python3); recreate it: rm -rf {v} && scripts/setup-venv.sh\n",
+        v = venv.canonicalize().unwrap().display()
+    );
+    assert_eq!(stderr, expected);
+    assert_eq!(
+        std::fs::read_dir(&venv).unwrap().count(),
+        1,
+        "nothing but pyvenv.cfg in the venv"
+    );
+}
+
+#[test]
 fn rat_bench_hosts_pybullet_workers() {
     use rat_core::env::Env;
     use rat_core::rollout::rollout;

@@ -93,9 +93,9 @@ static SETUP: OnceLock<Result<PythonInfo, BackendError>> = OnceLock::new();
 /// use [`with_python`] instead.
 ///
 /// # Errors
-/// [`BackendError::MissingDependency`] when there is no venv, the venv was made by another Python
-/// minor version than the linked libpython, or numpy/pybullet do not import;
-/// [`BackendError::VersionMismatch`] when pybullet is not 3.2.7.
+/// [`BackendError::MissingDependency`] when there is no venv or numpy/pybullet do not import;
+/// [`BackendError::VersionMismatch`] when the venv was made by another Python minor version than
+/// the linked libpython ([`check_venv_python`]) or pybullet is not 3.2.7.
 pub fn ensure() -> Result<&'static PythonInfo, BackendError> {
     SETUP.get_or_init(setup).as_ref().map_err(Clone::clone)
 }
@@ -124,6 +124,58 @@ fn minor(v: &str) -> String {
     v.split('.').take(2).collect::<Vec<_>>().join(".")
 }
 
+/// The Python this build links, as the workspace names it (`PYO3_PYTHON` at build time).
+const LINKED_PYTHON: &str = match option_env!("PYO3_PYTHON") {
+    Some(p) => p,
+    None => "/usr/bin/python3",
+};
+
+/// Checks that the venv `venv` (whose `pyvenv.cfg` reads `cfg`) was made by the Python minor
+/// version `linked` (the libpython this build links, e.g. `3.11.2`).
+///
+/// # Errors
+/// [`BackendError::VersionMismatch`] naming the venv, the Python it was made with (`pyvenv.cfg`'s
+/// `version` and `executable` or `home`), the one required, and the command that recreates it.
+pub fn check_venv_python(venv: &Path, cfg: &str, linked: &str) -> Result<(), BackendError> {
+    let field = |names: &[&str]| {
+        cfg.lines()
+            .filter_map(|l| l.split_once('='))
+            .find(|(k, _)| names.contains(&k.trim()))
+            .map(|(_, v)| v.trim().to_string())
+            .filter(|v| !v.is_empty())
+    };
+    let version = field(&["version", "version_info"]);
+    if version.as_deref().map(minor) == Some(minor(linked)) {
+        return Ok(());
+    }
+    let made_by = match (
+        &version,
+        field(&["executable"]).or_else(|| field(&["home"])),
+    ) {
+        (Some(v), Some(exe)) => format!("Python {v} ({exe})"),
+        (Some(v), None) => format!("Python {v}"),
+        (None, Some(exe)) => format!("an unknown Python version ({exe})"),
+        (None, None) => "an unknown Python (its pyvenv.cfg names no version)".to_string(),
+    };
+    let rat_python = if LINKED_PYTHON == "/usr/bin/python3" {
+        String::new()
+    } else {
+        format!("RAT_PYTHON={LINKED_PYTHON} ")
+    };
+    Err(BackendError::VersionMismatch {
+        backend: BACKEND.into(),
+        found: format!("the venv {} made by {made_by}", venv.display()),
+        expected: format!(
+            "a venv made by CPython {} ({LINKED_PYTHON}, the libpython {linked} it links)",
+            minor(linked)
+        ),
+        install: format!(
+            "rm -rf {} && {rat_python}scripts/setup-venv.sh",
+            venv.display()
+        ),
+    })
+}
+
 fn setup() -> Result<PythonInfo, BackendError> {
     let venv = venv_dir().ok_or_else(|| {
         missing(format!(
@@ -138,21 +190,13 @@ fn setup() -> Result<PythonInfo, BackendError> {
             venv.display()
         )));
     }
-    let cfg = std::fs::read_to_string(venv.join("pyvenv.cfg")).unwrap_or_default();
-    let venv_version = cfg
-        .lines()
-        .filter_map(|l| l.split_once('='))
-        .find(|(k, _)| matches!(k.trim(), "version" | "version_info"))
-        .map(|(_, v)| v.trim().to_string())
-        .unwrap_or_default();
-    let linked = linked_python_version();
-    if minor(&venv_version) != minor(&linked) {
-        return Err(missing(format!(
-            "a venv made by CPython {} (the venv {} was made by Python {venv_version:?}); recreate it",
-            minor(&linked),
-            venv.display()
-        )));
-    }
+    let cfg = std::fs::read_to_string(venv.join("pyvenv.cfg")).map_err(|e| {
+        missing(format!(
+            "a readable {} ({e})",
+            venv.join("pyvenv.cfg").display()
+        ))
+    })?;
+    check_venv_python(&venv, &cfg, &linked_python_version())?;
     // SAFETY: querying the initialisation flag has no preconditions.
     let started_here = unsafe { ffi::Py_IsInitialized() } == 0;
     if started_here {
@@ -269,4 +313,43 @@ fn start_interpreter(exe: &Path) -> Result<(), BackendError> {
         ffi::PyEval_SaveThread();
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_venv_of_another_python_names_it_the_required_one_and_the_fix() {
+        let venv = Path::new("some/where/.venv");
+        let cfg = "home = /opt/py312/bin\ninclude-system-site-packages = false\nversion = 3.12.4\nexecutable = /opt/py312/bin/python3.12\ncommand = /opt/py312/bin/python3.12 -m venv some/where/.venv\n";
+        let e = check_venv_python(venv, cfg, "3.11.2").unwrap_err();
+        assert!(matches!(e, BackendError::VersionMismatch { .. }), "{e:?}");
+        let m = e.to_string();
+        for needle in [
+            "the venv some/where/.venv made by Python 3.12.4 (/opt/py312/bin/python3.12)",
+            "a venv made by CPython 3.11",
+            "libpython 3.11.2",
+            "rm -rf some/where/.venv && ",
+            "scripts/setup-venv.sh",
+        ] {
+            assert!(m.contains(needle), "{needle:?} in {m}");
+        }
+        // Older venvs have `home` only, some `version_info`; a cfg without a version is named so.
+        let e = check_venv_python(
+            venv,
+            "home = /usr/local/bin\nversion_info = 3.10.1.final.0\n",
+            "3.11.2",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("Python 3.10.1.final.0 (/usr/local/bin)"), "{e}");
+        let e = check_venv_python(venv, "home = /usr/bin\n", "3.11.2")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("an unknown Python version (/usr/bin)"), "{e}");
+        // The same minor version passes, whatever the patch level.
+        assert!(check_venv_python(venv, "version = 3.11.9\n", "3.11.2").is_ok());
+        assert!(check_venv_python(venv, "version_info = 3.11.2.final.0\n", "3.11.2").is_ok());
+    }
 }
