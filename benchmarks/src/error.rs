@@ -247,6 +247,25 @@ fn registry_code(r: &RegistryError) -> i32 {
     }
 }
 
+fn eval_code(e: &EvalError) -> i32 {
+    match e {
+        EvalError::Episode { source, .. } => eval_code(source),
+        EvalError::Config { .. } => 2,
+        EvalError::Registry(r) => registry_code(r),
+        EvalError::Write(_) => 6,
+        EvalError::Spec(_)
+        | EvalError::Checkpoint(_)
+        | EvalError::Io { .. }
+        | EvalError::UnknownPolicy { .. }
+        | EvalError::EmptyRunDirectory { .. }
+        | EvalError::Csv { .. }
+        | EvalError::Reference { .. }
+        | EvalError::Plot { .. } => 3,
+        e if e.is_engine_unavailable() => 4,
+        _ => 5,
+    }
+}
+
 impl BenchError {
     /// The class of the failure ([`ExitStatus`]).
     pub fn status(&self) -> ExitStatus {
@@ -291,21 +310,7 @@ impl BenchError {
             },
             BenchError::Backend(b) if unavailable(b) => 4,
             BenchError::Backend(_) => 5,
-            BenchError::Eval(e) => match e {
-                EvalError::Config { .. } => 2,
-                EvalError::Registry(r) => registry_code(r),
-                EvalError::Write(_) => 6,
-                EvalError::Spec(_)
-                | EvalError::Checkpoint(_)
-                | EvalError::Io { .. }
-                | EvalError::UnknownPolicy { .. }
-                | EvalError::EmptyRunDirectory { .. }
-                | EvalError::Csv { .. }
-                | EvalError::Reference { .. }
-                | EvalError::Plot { .. } => 3,
-                e if e.is_engine_unavailable() => 4,
-                _ => 5,
-            },
+            BenchError::Eval(e) => eval_code(e),
         }
     }
 }

@@ -216,6 +216,77 @@ fn a_stopped_worker_ends_the_training_cleanly_after_the_reply_timeout() {
     a_failed_worker_ends_the_training_cleanly(libc::SIGSTOP, Some("2"), "gave no reply in 2.0 s");
 }
 
+#[test]
+fn a_killed_worker_ends_a_transfer_cleanly_naming_the_policy_terrain_and_episode() {
+    use std::io::Read;
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let no_policies = dir.path().join("policies");
+    std::fs::create_dir(&no_policies).unwrap();
+    let out = dir.path().join("transfer");
+    let mut child = rat_bench()
+        .args(["transfer", "--policies", no_policies.to_str().unwrap()])
+        .args([
+            "--backends",
+            "pybullet",
+            "--terrains",
+            "flat",
+            "--episodes",
+            "200",
+        ])
+        .args(["--threads", "2", "--out", out.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let workers = loop {
+        let w = children(child.id());
+        if w.len() == 2 {
+            break w;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(120), "workers: {w:?}");
+        assert!(child.try_wait().unwrap().is_none(), "transfer ended early");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    // Let the workers build their scenes and run an episode or so.
+    std::thread::sleep(Duration::from_secs(3));
+    // SAFETY: SIGKILL to a worker process of the child this test started.
+    unsafe {
+        libc::kill(workers[0] as libc::pid_t, libc::SIGKILL);
+    }
+    let t1 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t1.elapsed() < Duration::from_secs(120),
+            "the transfer hangs after its worker died"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    assert_eq!(status.code(), Some(5), "{stderr}");
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("rat-bench: error: "))
+        .unwrap_or_else(|| panic!("{stderr}"));
+    assert!(
+        line.starts_with("rat-bench: error: trot on pybullet, terrain flat, episode with seed ")
+            && line.contains("the worker process is gone (it ended with signal: 9")
+            && line.contains(&format!("(worker pid {})", workers[0])),
+        "{line}"
+    );
+    assert!(!out.join("report.md").exists(), "a report of a failed run");
+}
+
 /// Trains on PyBullet with two envs (two worker processes), sends `signal` to the second worker
 /// once a checkpoint exists, and checks that the run ends within a bound with exit code 5 and an
 /// error naming the environment, the episode and `needle`, leaving no worker behind.

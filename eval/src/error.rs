@@ -98,6 +98,23 @@ pub enum EvalError {
         /// The plotting library's message.
         message: String,
     },
+    /// An episode of an evaluation or transfer failed (its engine, env or policy; a PyBullet
+    /// worker process that died or stopped answering, for one): which policy, engine, terrain and
+    /// episode.
+    #[error("{policy} on {engine}, terrain {terrain}, episode with seed {seed}: {source}")]
+    Episode {
+        /// The policy's label.
+        policy: String,
+        /// The engine.
+        engine: rat_core::engine::EngineId,
+        /// The terrain's name.
+        terrain: String,
+        /// The episode's reset seed.
+        seed: u64,
+        /// What failed.
+        #[source]
+        source: Box<EvalError>,
+    },
     /// A job of the parallel runner panicked (a bug; the other jobs were stopped).
     #[error("evaluation job {job} panicked: {message}")]
     JobPanicked {
@@ -113,6 +130,7 @@ impl EvalError {
     /// engine is unavailable on this machine, as opposed to failing while it runs).
     pub fn is_engine_unavailable(&self) -> bool {
         let backend = match self {
+            EvalError::Episode { source, .. } => return source.is_engine_unavailable(),
             EvalError::Backend(b) => b,
             EvalError::Registry(RegistryError::Backend(b)) => b.as_ref(),
             EvalError::Registry(RegistryError::NotCompiled { .. }) => return true,

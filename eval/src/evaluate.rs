@@ -199,6 +199,26 @@ pub fn run_episode<B: PhysicsBackend>(
     })
 }
 
+/// [`run_episode`] on `env` (of `engine`), its error naming the policy, engine, terrain and seed
+/// ([`EvalError::Episode`]).
+///
+/// # Errors
+/// [`EvalError::Episode`] around [`run_episode`]'s error.
+pub(crate) fn run_named_episode<B: PhysicsBackend>(
+    env: &mut Env<B>,
+    engine: EngineId,
+    policy: &PolicySource,
+    seed: u64,
+) -> Result<EvalEpisode, EvalError> {
+    run_episode(env, policy, seed).map_err(|source| EvalError::Episode {
+        policy: policy.label.clone(),
+        engine,
+        terrain: env.terrain().name.clone(),
+        seed,
+        source: Box::new(source),
+    })
+}
+
 /// What to evaluate.
 #[derive(Debug, Clone)]
 pub struct EvalConfig {
@@ -252,7 +272,12 @@ pub fn evaluate(
         .collect();
     let engines = Engines::new(registry);
     let episodes = jobs::run(&engines, cfg.threads, &jobs, |w, _, &(p, seed)| {
-        run_episode(w.env(cfg.engine, &scenes[p])?, &policies[p], seed)
+        run_named_episode(
+            w.env(cfg.engine, &scenes[p])?,
+            cfg.engine,
+            &policies[p],
+            seed,
+        )
     })?;
     let mut per_policy: Vec<Vec<EvalEpisode>> = vec![vec![]; policies.len()];
     for (e, &(p, _)) in episodes.into_iter().zip(&jobs) {

@@ -106,7 +106,10 @@ fn a_worker_that_exits_or_garbles_the_pipe_is_a_typed_error() {
         );
         assert!(m.contains(needle), "{name}: {m}");
         if name == "exits" {
-            assert!(m.contains("exit status: 3"), "{m}");
+            assert!(
+                m.contains("it ended with exit status: 3; the pipe: "),
+                "{m}"
+            );
         }
         assert!(is_gone(pid), "{name}: worker {pid} still runs");
         assert_eq!(engine_message(w.step().unwrap_err()), m, "{name}");

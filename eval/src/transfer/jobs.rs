@@ -78,7 +78,14 @@ pub fn run_cells(
     let done = jobs::run(&engines, cfg.threads, &jobs, |w, _, &(k, seed)| {
         let key = keys[k];
         let env = w.env(key.engine, &scenes[key.policy][key.terrain])?;
-        run_episode(env, &cfg.policies[key.policy], seed)
+        let policy = &cfg.policies[key.policy];
+        run_episode(env, policy, seed).map_err(|source| EvalError::Episode {
+            policy: policy.label.clone(),
+            engine: key.engine,
+            terrain: env.terrain().name.clone(),
+            seed,
+            source: Box::new(source),
+        })
     })?;
     let mut records: Vec<Vec<EpisodeRecord>> = keys.iter().map(|_| vec![]).collect();
     for (record, &(k, _)) in done.into_iter().zip(&jobs) {

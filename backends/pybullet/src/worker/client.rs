@@ -225,7 +225,10 @@ impl PyBulletWorker {
                     std::io::ErrorKind::InvalidData => {
                         format!("the worker process garbled the pipe ({e}), so it was killed")
                     }
-                    _ => format!("the worker process is gone ({e}{})", self.exit_status()),
+                    _ => format!(
+                        "the worker process is gone ({}the pipe: {e})",
+                        self.exit_status()
+                    ),
                 };
                 return Err(self.fail(why));
             }
@@ -243,12 +246,13 @@ impl PyBulletWorker {
         }
     }
 
-    /// How the worker process ended, if it has (`", exited with ..."`), for the message.
+    /// How the worker process ended, if it has (`"it ended with exit status: 3; "`), for the
+    /// message.
     fn exit_status(&mut self) -> String {
         // A killed or exited worker has closed the pipe already; give it a moment to be reaped.
         for _ in 0..50 {
             if let Ok(Some(status)) = self.child.try_wait() {
-                return format!("; it {status}");
+                return format!("it ended with {status}; ");
             }
             std::thread::sleep(Duration::from_millis(2));
         }
