@@ -191,6 +191,31 @@ pub enum BenchError {
         /// What was saved, and how to continue.
         what: String,
     },
+    /// The MuJoCo library this build links (`libmujoco.so.3.17.0`) cannot be loaded, so the
+    /// MuJoCo engine cannot run (see [`crate::engines`]).
+    #[error(
+        "the MuJoCo engine needs {library}, which cannot be loaded ({reason}); install it with: scripts/setup-venv.sh",
+        library = library.display()
+    )]
+    MujocoLibrary {
+        /// Where the executables look for the library (their RUNPATH and the library's soname).
+        library: PathBuf,
+        /// The dynamic loader's message.
+        reason: String,
+    },
+    /// `rat-bench`'s sibling executable `rat-bench-mujoco`, which runs the MuJoCo engine, cannot
+    /// be started (see [`crate::engines`]).
+    #[error(
+        "the MuJoCo engine runs in {path}, which cannot be started ({source}); build it with `cargo build --release -p rat-bench --features mujoco` after scripts/setup-venv.sh",
+        path = path.display()
+    )]
+    MujocoExecutable {
+        /// The sibling executable.
+        path: PathBuf,
+        /// The OS error of `exec`.
+        #[source]
+        source: std::io::Error,
+    },
     /// `train --resume` into a directory without a checkpoint.
     #[error(
         "nothing to resume: {checkpoint} does not exist; run without --resume to start training in {dir}",
@@ -222,6 +247,25 @@ fn registry_code(r: &RegistryError) -> i32 {
     }
 }
 
+fn eval_code(e: &EvalError) -> i32 {
+    match e {
+        EvalError::Episode { source, .. } => eval_code(source),
+        EvalError::Config { .. } => 2,
+        EvalError::Registry(r) => registry_code(r),
+        EvalError::Write(_) => 6,
+        EvalError::Spec(_)
+        | EvalError::Checkpoint(_)
+        | EvalError::Io { .. }
+        | EvalError::UnknownPolicy { .. }
+        | EvalError::EmptyRunDirectory { .. }
+        | EvalError::Csv { .. }
+        | EvalError::Reference { .. }
+        | EvalError::Plot { .. } => 3,
+        e if e.is_engine_unavailable() => 4,
+        _ => 5,
+    }
+}
+
 impl BenchError {
     /// The class of the failure ([`ExitStatus`]).
     pub fn status(&self) -> ExitStatus {
@@ -245,6 +289,7 @@ impl BenchError {
             | BenchError::OutLocked { .. }
             | BenchError::Write(_) => 6,
             BenchError::Interrupted { .. } => 7,
+            BenchError::MujocoLibrary { .. } | BenchError::MujocoExecutable { .. } => 4,
             BenchError::Argument { .. }
             | BenchError::RunExists { .. }
             | BenchError::NothingToResume { .. } => 2,
@@ -265,21 +310,7 @@ impl BenchError {
             },
             BenchError::Backend(b) if unavailable(b) => 4,
             BenchError::Backend(_) => 5,
-            BenchError::Eval(e) => match e {
-                EvalError::Config { .. } => 2,
-                EvalError::Registry(r) => registry_code(r),
-                EvalError::Write(_) => 6,
-                EvalError::Spec(_)
-                | EvalError::Checkpoint(_)
-                | EvalError::Io { .. }
-                | EvalError::UnknownPolicy { .. }
-                | EvalError::EmptyRunDirectory { .. }
-                | EvalError::Csv { .. }
-                | EvalError::Reference { .. }
-                | EvalError::Plot { .. } => 3,
-                e if e.is_engine_unavailable() => 4,
-                _ => 5,
-            },
+            BenchError::Eval(e) => eval_code(e),
         }
     }
 }

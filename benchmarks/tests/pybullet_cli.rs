@@ -93,6 +93,76 @@ fn missing_venv_is_a_clean_error_naming_the_setup_script() {
 }
 
 #[test]
+fn a_venv_made_by_another_python_is_a_clear_error_naming_it_and_the_fix() {
+    let dir = tempfile::tempdir().unwrap();
+    let venv = dir.path().join(".venv");
+    std::fs::create_dir_all(venv.join("bin")).unwrap();
+    std::fs::write(venv.join("bin/python3"), "").unwrap();
+    std::fs::write(
+        venv.join("pyvenv.cfg"),
+        "home = /opt/py312/bin\ninclude-system-site-packages = false\nversion = 3.12.4\nexecutable = /opt/py312/bin/python3.12\n",
+    )
+    .unwrap();
+    let out = rat_bench()
+        .args(["rollout", "--backend", "pybullet", "--rl-steps", "1"])
+        .env("RAT_VENV", &venv)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(4), "{stderr}");
+    let expected = format!(
+        "rat-bench: error: pybullet: found the venv {v} made by Python 3.12.4 (/opt/py312/bin/python3.12), but this build needs a venv made by CPython 3.11",
+        v = venv.display()
+    );
+    assert!(stderr.starts_with(&expected), "{stderr}");
+    let fix = format!("install it with: rm -rf {} && ", venv.display());
+    assert!(
+        stderr.contains(&fix) && stderr.trim_end().ends_with("scripts/setup-venv.sh"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+}
+
+#[test]
+fn setup_venv_refuses_a_venv_made_by_another_python_and_names_the_fix() {
+    // The script copied into a fake checkout whose .venv was made by Python 3.12: it stops before
+    // creating or installing anything.
+    let dir = tempfile::tempdir().unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    std::fs::create_dir_all(dir.path().join("scripts")).unwrap();
+    std::fs::create_dir_all(dir.path().join(".venv")).unwrap();
+    std::fs::copy(
+        root.join("scripts/setup-venv.sh"),
+        dir.path().join("scripts/setup-venv.sh"),
+    )
+    .unwrap();
+    let cfg = dir.path().join(".venv/pyvenv.cfg");
+    std::fs::write(
+        &cfg,
+        "home = /opt/py312/bin\nversion = 3.12.4\nexecutable = /opt/py312/bin/python3.12\n",
+    )
+    .unwrap();
+    let out = Command::new("bash")
+        .arg(dir.path().join("scripts/setup-venv.sh"))
+        .env_remove("RAT_PYTHON")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let venv = dir.path().join(".venv");
+    let expected = format!(
+        "setup-venv: {v} was made by Python 3.12.4 (/opt/py312/bin/python3.12), but this build needs one made by CPython 3.11 (/usr/bin/python3); recreate it: rm -rf {v} && scripts/setup-venv.sh\n",
+        v = venv.canonicalize().unwrap().display()
+    );
+    assert_eq!(stderr, expected);
+    assert_eq!(
+        std::fs::read_dir(&venv).unwrap().count(),
+        1,
+        "nothing but pyvenv.cfg in the venv"
+    );
+}
+
+#[test]
 fn rat_bench_hosts_pybullet_workers() {
     use rat_core::env::Env;
     use rat_core::rollout::rollout;
@@ -138,6 +208,94 @@ fn children(parent: u32) -> Vec<u32> {
 
 #[test]
 fn training_with_two_envs_runs_two_workers_and_a_killed_worker_ends_the_run_cleanly() {
+    a_failed_worker_ends_the_training_cleanly(libc::SIGKILL, None, "worker process is gone");
+}
+
+#[test]
+fn a_stopped_worker_ends_the_training_cleanly_after_the_reply_timeout() {
+    a_failed_worker_ends_the_training_cleanly(libc::SIGSTOP, Some("2"), "gave no reply in 2.0 s");
+}
+
+#[test]
+fn a_killed_worker_ends_a_transfer_cleanly_naming_the_policy_terrain_and_episode() {
+    use std::io::Read;
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let no_policies = dir.path().join("policies");
+    std::fs::create_dir(&no_policies).unwrap();
+    let out = dir.path().join("transfer");
+    let mut child = rat_bench()
+        .args(["transfer", "--policies", no_policies.to_str().unwrap()])
+        .args([
+            "--backends",
+            "pybullet",
+            "--terrains",
+            "flat",
+            "--episodes",
+            "200",
+        ])
+        .args(["--threads", "2", "--out", out.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let workers = loop {
+        let w = children(child.id());
+        if w.len() == 2 {
+            break w;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(120), "workers: {w:?}");
+        assert!(child.try_wait().unwrap().is_none(), "transfer ended early");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    // Let the workers build their scenes and run an episode or so.
+    std::thread::sleep(Duration::from_secs(3));
+    // SAFETY: SIGKILL to a worker process of the child this test started.
+    unsafe {
+        libc::kill(workers[0] as libc::pid_t, libc::SIGKILL);
+    }
+    let t1 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t1.elapsed() < Duration::from_secs(120),
+            "the transfer hangs after its worker died"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    assert_eq!(status.code(), Some(5), "{stderr}");
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("rat-bench: error: "))
+        .unwrap_or_else(|| panic!("{stderr}"));
+    assert!(
+        line.starts_with("rat-bench: error: trot on pybullet, terrain flat, episode with seed ")
+            && line.contains("the worker process is gone (it ended with signal: 9")
+            && line.contains(&format!("(worker pid {})", workers[0])),
+        "{line}"
+    );
+    assert!(!out.join("report.md").exists(), "a report of a failed run");
+}
+
+/// Trains on PyBullet with two envs (two worker processes), sends `signal` to the second worker
+/// once a checkpoint exists, and checks that the run ends within a bound with exit code 5 and an
+/// error naming the environment, the episode and `needle`, leaving no worker behind.
+/// `timeout_s` sets `$RAT_PYBULLET_WORKER_TIMEOUT_S`.
+fn a_failed_worker_ends_the_training_cleanly(
+    signal: libc::c_int,
+    timeout_s: Option<&str>,
+    needle: &str,
+) {
     use std::io::Read;
     use std::time::{Duration, Instant};
     let dir = tempfile::tempdir().unwrap();
@@ -157,7 +315,11 @@ fn training_with_two_envs_runs_two_workers_and_a_killed_worker_ends_the_run_clea
     std::fs::write(&p, ppo).unwrap();
     std::fs::write(&e, env).unwrap();
     let out = dir.path().join("run");
-    let mut child = rat_bench()
+    let mut command = rat_bench();
+    if let Some(t) = timeout_s {
+        command.env(rat_pybullet::worker::TIMEOUT_ENV, t);
+    }
+    let mut child = command
         .args([
             "train",
             "--backend",
@@ -188,9 +350,9 @@ fn training_with_two_envs_runs_two_workers_and_a_killed_worker_ends_the_run_clea
     // One worker process per parallel env.
     let workers = children(child.id());
     assert_eq!(workers.len(), 2, "worker processes: {workers:?}");
-    // SAFETY: SIGKILL to a worker process of the child this test started.
+    // SAFETY: a signal to a worker process of the child this test started.
     unsafe {
-        libc::kill(workers[1] as libc::pid_t, libc::SIGKILL);
+        libc::kill(workers[1] as libc::pid_t, signal);
     }
     let t1 = Instant::now();
     let status = loop {
@@ -212,18 +374,17 @@ fn training_with_two_envs_runs_two_workers_and_a_killed_worker_ends_the_run_clea
         .unwrap();
     assert_eq!(status.code(), Some(5), "{stderr}");
     assert!(
-        stderr.contains("environment ")
-            && stderr.contains(", episode ")
-            && stderr.contains("worker process is gone"),
+        stderr.contains("environment ") && stderr.contains(", episode ") && stderr.contains(needle),
         "{stderr}"
     );
     assert!(!stderr.contains("panicked"), "{stderr}");
-    // The surviving worker does not outlive the run.
+    // No worker outlives the run (the stopped one is killed).
     std::thread::sleep(Duration::from_millis(500));
-    let stat = std::fs::read_to_string(format!("/proc/{}/stat", workers[0])).unwrap_or_default();
-    assert!(
-        stat.is_empty() || stat.contains(") Z"),
-        "worker {} outlived the run: {stat}",
-        workers[0]
-    );
+    for w in workers {
+        let stat = std::fs::read_to_string(format!("/proc/{w}/stat")).unwrap_or_default();
+        assert!(
+            stat.is_empty() || stat.contains(") Z"),
+            "worker {w} outlived the run: {stat}"
+        );
+    }
 }

@@ -4,12 +4,13 @@
 use super::{SpecArgs, check_count, print_json, terrain};
 use crate::error::BenchError;
 use clap::Args;
+use rat_core::engine::{EngineId, Registry};
+use rat_core::error::RegistryError;
 use rat_core::spec::RobotSpec;
 use rat_eval::attribute::render::AttributionReport;
 use rat_eval::attribute::sensitivity::{MAX_SCALES, sweep};
 use rat_eval::attribute::{AttributionConfig, Factor, Side, attribute};
 use rat_eval::policy::expand_policies;
-use rat_eval::registry::builtin_for_threads;
 use std::path::PathBuf;
 
 /// Attribute a policy's gap between a source and a target configuration (engine and robot spec)
@@ -69,6 +70,23 @@ pub struct AttributeArgs {
     /// Robot and env spec files.
     #[command(flatten)]
     pub specs: SpecArgs,
+}
+
+impl AttributeArgs {
+    /// The source and target engines `--from` and `--to` name, in `registry`.
+    ///
+    /// # Errors
+    /// [`RegistryError`] for an unknown engine or one this build left out.
+    pub fn ends(&self, registry: &Registry) -> Result<(EngineId, EngineId), RegistryError> {
+        Ok((registry.parse(&self.from)?, registry.parse(&self.to)?))
+    }
+}
+
+impl super::EngineArgs for AttributeArgs {
+    fn engines(&self, registry: &Registry) -> Result<Vec<EngineId>, RegistryError> {
+        let (a, b) = self.ends(registry)?;
+        Ok(if a == b { vec![a] } else { vec![a, b] })
+    }
 }
 
 fn robot(file: &Option<PathBuf>, default: &RobotSpec) -> Result<RobotSpec, BenchError> {
@@ -158,13 +176,14 @@ pub fn run(a: AttributeArgs) -> Result<(), BenchError> {
     }
     let policy = list.remove(0);
     let specs = a.specs.load()?;
-    let registry = builtin_for_threads(a.threads);
+    let registry = crate::engines::registry(a.threads);
+    let (from_engine, to_engine) = a.ends(&registry)?;
     let from = Side {
-        engine: registry.parse(&a.from)?,
+        engine: from_engine,
         robot: robot(&a.from_robot, &specs.robot)?,
     };
     let to = Side {
-        engine: registry.parse(&a.to)?,
+        engine: to_engine,
         robot: robot(&a.to_robot, &specs.robot)?,
     };
     let terrain = terrain(&a.terrain)?;
