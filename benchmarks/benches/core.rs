@@ -1,12 +1,12 @@
 //! Criterion benches of the engine-free hot path: mapping + IK for 4 legs, the cluster filter, and
 //! the env step overhead on a backend that does no physics.
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rat_core::backend::{InitialState, PhysicsBackend, SensorFrame};
 use rat_core::cluster::{ClusterFilter, IncrementalMean};
 use rat_core::env::Env;
 use rat_core::error::BackendError;
 use rat_core::leg::NUM_JOINTS;
-use rat_core::mapping::ActionMapper;
+use rat_core::mapping::{ActionMapper, Mapped, STEP_BATCH, SimdKernel};
 use rat_core::nalgebra::Vector3;
 use rat_core::scene::CompiledScene;
 use rat_core::spec::{EnvSpec, RobotSpec, Scene};
@@ -73,6 +73,57 @@ fn mapping(c: &mut Criterion) {
             )
         })
     });
+    // Side by side: the reference kernel (the baseline), each compilation of the fast kernel, and
+    // the fast kernel into a caller's buffer as the env calls it (no copy of the result).
+    for (name, m) in [("mapping_ik", &mapper), ("mapping_ik_faithful", &faithful)] {
+        let mut g = c.benchmark_group(name);
+        g.bench_function("reference", |b| {
+            b.iter(|| {
+                k = k.wrapping_add(1);
+                black_box(
+                    m.map_reference(black_box(k), black_box([0.9, 1.0, 0.8, 0.95]))
+                        .unwrap(),
+                )
+            })
+        });
+        for kernel in [SimdKernel::Baseline, SimdKernel::Avx] {
+            let Ok(fast) = m.clone().with_kernel(kernel) else {
+                continue;
+            };
+            g.bench_function(format!("fast_{kernel}"), |b| {
+                b.iter(|| {
+                    k = k.wrapping_add(1);
+                    black_box(
+                        fast.map(black_box(k), black_box([0.9, 1.0, 0.8, 0.95]))
+                            .unwrap(),
+                    )
+                })
+            });
+            let mut out = Mapped::default();
+            g.bench_function(format!("fast_{kernel}_into"), |b| {
+                b.iter(|| {
+                    k = k.wrapping_add(1);
+                    fast.map_into(black_box(k), black_box([0.9, 1.0, 0.8, 0.95]), &mut out)
+                        .unwrap();
+                    black_box(&out);
+                })
+            });
+            // The env's path: STEP_BATCH consecutive steps of one RL step at once. Criterion's
+            // time is per batch; its throughput (elements = steps) gives the time per step.
+            let mut outs = [Mapped::default(); STEP_BATCH];
+            g.throughput(Throughput::Elements(STEP_BATCH as u64));
+            g.bench_function(format!("fast_{kernel}_steps_x{STEP_BATCH}"), |b| {
+                b.iter(|| {
+                    k = k.wrapping_add(STEP_BATCH as u64);
+                    fast.map_steps(black_box(k), black_box([0.9, 1.0, 0.8, 0.95]), &mut outs)
+                        .unwrap();
+                    black_box(&outs);
+                })
+            });
+            g.throughput(Throughput::Elements(1));
+        }
+        g.finish();
+    }
 }
 
 fn filter(c: &mut Criterion) {

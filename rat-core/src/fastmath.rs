@@ -54,6 +54,13 @@ pub(crate) fn lanes(f: impl Fn(usize) -> f64) -> F4 {
     [f(0), f(1), f(2), f(3)]
 }
 
+/// Four values of any type from `f` of the lane index, without `array::map` (which the compiler
+/// may leave as a call, spilling the lanes).
+#[inline(always)]
+pub(crate) fn quad<T>(f: impl Fn(usize) -> T) -> [T; 4] {
+    [f(0), f(1), f(2), f(3)]
+}
+
 /// Branch-free `max` (no NaN handling: inputs are finite or the lane is discarded).
 #[inline(always)]
 pub(crate) fn fmax(a: f64, b: f64) -> f64 {
@@ -96,6 +103,75 @@ pub(crate) fn atan2_4(y: F4, x: F4) -> F4 {
     });
     let a = lanes(|i| if x[i] < 0.0 { PI - a[i] } else { a[i] });
     lanes(|i| a[i].copysign(y[i]))
+}
+
+/// `N` lanes of `f64` built from array literals (which the compiler turns into SIMD far better
+/// than a loop over a generic length): the mapping's batches of physics steps.
+pub(crate) trait Lanes: Copy + AsRef<[f64]> + std::ops::Index<usize, Output = f64> {
+    /// Number of lanes.
+    const N: usize;
+    /// Lane `i` is `f(i)`.
+    fn from_fn(f: impl Fn(usize) -> f64) -> Self;
+    /// Whether `f(i)` holds for every lane, evaluated for all lanes without branches.
+    fn all(f: impl Fn(usize) -> bool) -> bool;
+}
+
+macro_rules! lanes_impl {
+    ($n:literal: $($i:literal)*) => {
+        impl Lanes for [f64; $n] {
+            const N: usize = $n;
+            #[inline(always)]
+            fn from_fn(f: impl Fn(usize) -> f64) -> Self {
+                [$(f($i)),*]
+            }
+            #[inline(always)]
+            fn all(f: impl Fn(usize) -> bool) -> bool {
+                true $(& f($i))*
+            }
+        }
+    };
+}
+lanes_impl!(4: 0 1 2 3);
+lanes_impl!(8: 0 1 2 3 4 5 6 7);
+lanes_impl!(12: 0 1 2 3 4 5 6 7 8 9 10 11);
+lanes_impl!(16: 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+
+/// Applies `f` lane by lane over the lanes of `L`.
+#[inline(always)]
+pub(crate) fn lanes_n<L: Lanes>(f: impl Fn(usize) -> f64) -> L {
+    L::from_fn(f)
+}
+
+/// [`atan2`] on `N` lanes, one operation over all lanes at a time (the same operations as
+/// [`atan2_4`], so the same bits).
+#[inline(always)]
+pub(crate) fn atan2_n<L: Lanes>(y: L, x: L) -> L {
+    let ax: L = lanes_n(|i| x[i].abs());
+    let ay: L = lanes_n(|i| y[i].abs());
+    let mx: L = lanes_n(|i| fmax(ax[i], ay[i]));
+    let mn: L = lanes_n(|i| fmin(ax[i], ay[i]));
+    // Both arms of each select are computed in every lane (no lane-wise branch, so the compiler
+    // keeps the lanes in SIMD registers); the selected values are those of `atan2`.
+    let q: L = lanes_n(|i| mn[i] / mx[i]);
+    let t: L = lanes_n(|i| if mx[i] > 0.0 { q[i] } else { 0.0 });
+    let rb: L = lanes_n(|i| (t[i] - 1.0) / (t[i] + 1.0));
+    let r: L = lanes_n(|i| if t[i] > TAN_PI_8 { rb[i] } else { t[i] });
+    let z: L = lanes_n(|i| r[i] * r[i]);
+    let mut p: L = lanes_n(|_| ATAN_POLY[10]);
+    for c in ATAN_POLY[..10].iter().rev() {
+        p = lanes_n(|i| p[i] * z[i] + *c);
+    }
+    let a: L =
+        lanes_n(|i| r[i] * z[i] * p[i] + r[i] + if t[i] > TAN_PI_8 { FRAC_PI_4 } else { 0.0 });
+    let a: L = lanes_n(|i| {
+        if ay[i] > ax[i] {
+            FRAC_PI_2 - a[i]
+        } else {
+            a[i]
+        }
+    });
+    let a: L = lanes_n(|i| if x[i] < 0.0 { PI - a[i] } else { a[i] });
+    lanes_n(|i| a[i].copysign(y[i]))
 }
 
 #[cfg(test)]

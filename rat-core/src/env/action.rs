@@ -7,7 +7,7 @@
 
 use crate::error::{EnvError, KinematicsError};
 use crate::leg::NUM_JOINTS;
-use crate::mapping::{ActionMapper, Mapped};
+use crate::mapping::{ActionMapper, Mapped, STEP_BATCH};
 use crate::scene::CompiledScene;
 use crate::spec::ActionSpace;
 
@@ -91,10 +91,18 @@ pub(crate) trait ActionAdapter: Send {
 
 /// The paper's action space: 4 radius ratios `a_t` in `[0, 1]` held for one time cluster of
 /// `n_step` physics steps, mapped every physics step through the [`ActionMapper`] (eq. 2-8).
+///
+/// The action is fixed over the cluster, so the targets of [`STEP_BATCH`] consecutive physics
+/// steps are mapped at once ([`ActionMapper::map_steps`], the same bits as one step at a time)
+/// and served from a small inline buffer: no allocation, at a fraction of the per-step cost.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct HierarchicalAdapter {
     n_step: u32,
     ratios: [f64; 4],
+    /// Targets and clip counts of gait steps `batch_start ..` (valid while `batch_valid`).
+    batch: [([f64; NUM_JOINTS], u32); STEP_BATCH],
+    batch_start: u64,
+    batch_valid: bool,
 }
 
 impl HierarchicalAdapter {
@@ -103,6 +111,9 @@ impl HierarchicalAdapter {
         HierarchicalAdapter {
             n_step: scene.cluster().n_step(),
             ratios: [0.0; 4],
+            batch: [([0.0; NUM_JOINTS], 0); STEP_BATCH],
+            batch_start: 0,
+            batch_valid: false,
         }
     }
 }
@@ -123,6 +134,7 @@ impl ActionAdapter for HierarchicalAdapter {
     #[inline]
     fn begin(&mut self, _: &ActionMapper, action: &[f64]) -> u32 {
         self.ratios = [action[0], action[1], action[2], action[3]];
+        self.batch_valid = false;
         0
     }
 
@@ -133,11 +145,29 @@ impl ActionAdapter for HierarchicalAdapter {
         gait_step: u64,
         out: &mut [f64; NUM_JOINTS],
     ) -> Result<u32, KinematicsError> {
-        // A local buffer: no copy of the mapping, and the parts not returned are never stored.
-        let mut m = Mapped::default();
-        mapper.map_into(gait_step, self.ratios, &mut m)?;
-        *out = m.targets;
-        Ok(m.clipped)
+        let b = gait_step.wrapping_sub(self.batch_start);
+        if self.batch_valid && b < STEP_BATCH as u64 {
+            let (t, n) = self.batch[b as usize];
+            *out = t;
+            return Ok(n);
+        }
+        let mut m = [Mapped::default(); STEP_BATCH];
+        if mapper.map_steps(gait_step, self.ratios, &mut m).is_err() {
+            // A later step of the batch may be the unreachable one: this step alone, so that
+            // the error comes at the step it belongs to.
+            self.batch_valid = false;
+            let mut one = Mapped::default();
+            mapper.map_into(gait_step, self.ratios, &mut one)?;
+            *out = one.targets;
+            return Ok(one.clipped);
+        }
+        for (slot, mb) in self.batch.iter_mut().zip(&m) {
+            *slot = (mb.targets, mb.clipped);
+        }
+        self.batch_start = gait_step;
+        self.batch_valid = true;
+        *out = m[0].targets;
+        Ok(m[0].clipped)
     }
 }
 
@@ -292,6 +322,36 @@ mod tests {
         j.observe(&a, &mut obs);
         assert_eq!(&obs[..8], &a);
         assert_eq!(obs[8], 9.0);
+    }
+
+    #[test]
+    fn batched_targets_are_the_mappers_bit_for_bit_over_rl_steps() {
+        // Consecutive RL steps with changing actions, on both twins, the way the env calls the
+        // adapter: `begin`, then every physics step of the cluster in order.
+        for scene in [
+            CompiledScene::shipped("flat").unwrap(),
+            CompiledScene::new(
+                crate::spec::Scene::shipped("flat").unwrap(),
+                crate::spec::EnvSpec::faithful(),
+            )
+            .unwrap(),
+        ] {
+            let mut h = HierarchicalAdapter::new(&scene);
+            let n = u64::from(h.physics_steps());
+            let mut k = 0u64;
+            for step in 0..20u64 {
+                let a = [0.05 * step as f64, 1.0 - 0.05 * step as f64, 0.5, 1.0];
+                h.begin(scene.mapper(), &a);
+                for _ in 0..n {
+                    let mut targets = [0.0; NUM_JOINTS];
+                    let clipped = h.targets(scene.mapper(), k, &mut targets).unwrap();
+                    let m = scene.mapper().map_reference(k, a).unwrap();
+                    assert_eq!(targets.map(f64::to_bits), m.targets.map(f64::to_bits));
+                    assert_eq!(clipped, m.clipped);
+                    k += 1;
+                }
+            }
+        }
     }
 
     #[test]

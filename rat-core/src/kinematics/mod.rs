@@ -49,8 +49,10 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 mod solver;
+mod solver_n;
 
 pub(crate) use solver::{IkParams, IkParams4, solve, solve4};
+pub(crate) use solver_n::{IkParamsN, knee_n, motor1_n, reach_n, reachable, tendon_n, thigh_n};
 
 /// Link lengths of one leg design (metres, radians), as given by the authors' model.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -2,7 +2,7 @@
 //! calls, for one leg and for the four legs at once (lane by lane, so that it compiles to SIMD): the
 //! hot path of the hierarchical mapping.
 
-use crate::fastmath::{self, F4, fmax, fmin, lanes};
+use crate::fastmath::{self, F4, fmax, fmin, lanes, quad};
 use std::f64::consts::PI;
 
 /// Constants of the closed-form IK of one leg, laid out for the four-leg loop of the mapping.
@@ -36,19 +36,19 @@ pub(crate) struct Solved {
 /// Constants of the four legs' IK, one lane per leg (structure of arrays for SIMD).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub(crate) struct IkParams4 {
-    max_reach: F4,
-    min_reach: F4,
-    slack: F4,
-    l1sq: F4,
-    lasq: F4,
-    sign: F4,
-    inv_2l1la: F4,
-    cos_beta: F4,
-    sin_beta: F4,
-    ob_c0: F4,
-    ob_c1: F4,
-    lr0: F4,
-    inv_rp: F4,
+    pub(super) max_reach: F4,
+    pub(super) min_reach: F4,
+    pub(super) slack: F4,
+    pub(super) l1sq: F4,
+    pub(super) lasq: F4,
+    pub(super) sign: F4,
+    pub(super) inv_2l1la: F4,
+    pub(super) cos_beta: F4,
+    pub(super) sin_beta: F4,
+    pub(super) ob_c0: F4,
+    pub(super) ob_c1: F4,
+    pub(super) lr0: F4,
+    pub(super) inv_rp: F4,
 }
 
 impl IkParams4 {
@@ -83,13 +83,42 @@ pub(crate) struct Solved4 {
     pub(crate) ok: [bool; 4],
 }
 
+/// The reach part of [`solve4`]: what the thigh, knee and tendon parts share, one lane per leg.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Reach4 {
+    /// `|target|^2` (m^2).
+    d2: F4,
+    /// 4 * area of the triangle `(l1, l_a, |target|)` (m^2).
+    fa: F4,
+    /// `l1^2 + l_a^2 - d^2` (m^2): the knee's cosine numerator.
+    kc: F4,
+    /// Whether the target is finite and reachable.
+    ok: [bool; 4],
+}
+
 /// [`solve`] for four legs at once, operation by operation over the lanes so that it compiles to
-/// SIMD; every lane computes exactly what [`solve`] computes.
-#[inline]
+/// SIMD; every lane computes exactly what [`solve`] computes. Always inlined, so that it compiles
+/// with the caller's target features (the mapping's AVX kernel).
+#[inline(always)]
 pub(crate) fn solve4(p: &IkParams4, x: F4, z: F4) -> Solved4 {
+    let r = reach4(p, x, z);
+    let psi = thigh4(p, &r, x, z);
+    let q2 = tendon4(p, &r);
+    Solved4 {
+        hip: lanes(|i| -psi[i]),
+        knee: knee4(p, &r),
+        q1: motor1_4(p, psi),
+        q2,
+        ok: r.ok,
+    }
+}
+
+/// The shared part of [`solve4`]: distance, reach test, triangle area, knee cosine numerator.
+#[inline(always)]
+fn reach4(p: &IkParams4, x: F4, z: F4) -> Reach4 {
     let d2 = lanes(|i| x[i] * x[i] + z[i] * z[i]);
     let d = lanes(|i| d2[i].sqrt());
-    let ok = [0, 1, 2, 3].map(|i| {
+    let ok = quad(|i| {
         (d[i] <= p.max_reach[i] + p.slack[i]) & (d[i] >= p.min_reach[i] - p.slack[i]) & (d[i] > 0.0)
     });
     let dc = lanes(|i| fmin(fmax(d[i], p.min_reach[i]), p.max_reach[i]));
@@ -104,26 +133,43 @@ pub(crate) fn solve4(p: &IkParams4, x: F4, z: F4) -> Solved4 {
     });
     let fa = lanes(|i| fa[i].sqrt());
     let kc = lanes(|i| p.l1sq[i] + p.lasq[i] - d2[i]);
-    let hc = lanes(|i| p.l1sq[i] + d2[i] - p.lasq[i]);
-    let hs = lanes(|i| p.sign[i] * fa[i]);
-    let gamma_a = fastmath::atan2_4(fa, kc);
-    let psi = fastmath::atan2_4(
+    Reach4 { d2, fa, kc, ok }
+}
+
+/// The thigh swing angle `psi` of [`solve4`] (rad): motor 1 is `sign * psi`, the hip `-psi`.
+#[inline(always)]
+fn thigh4(p: &IkParams4, r: &Reach4, x: F4, z: F4) -> F4 {
+    let hc = lanes(|i| p.l1sq[i] + r.d2[i] - p.lasq[i]);
+    let hs = lanes(|i| p.sign[i] * r.fa[i]);
+    fastmath::atan2_4(
         lanes(|i| x[i] * hc[i] + z[i] * hs[i]),
         lanes(|i| -z[i] * hc[i] + x[i] * hs[i]),
-    );
+    )
+}
+
+/// The knee joint angle of [`solve4`] (rad).
+#[inline(always)]
+fn knee4(p: &IkParams4, r: &Reach4) -> F4 {
+    let gamma_a = fastmath::atan2_4(r.fa, r.kc);
+    lanes(|i| p.sign[i] * (gamma_a[i] - PI))
+}
+
+/// Motor 2 of [`solve4`] (rad), from `cos(gamma_3)` without trigonometry.
+#[inline(always)]
+fn tendon4(p: &IkParams4, r: &Reach4) -> F4 {
     let cos_g3 = lanes(|i| {
-        (kc[i] * p.inv_2l1la[i]) * p.cos_beta[i]
-            - p.sign[i] * (fa[i] * p.inv_2l1la[i]) * p.sin_beta[i]
+        (r.kc[i] * p.inv_2l1la[i]) * p.cos_beta[i]
+            - p.sign[i] * (r.fa[i] * p.inv_2l1la[i]) * p.sin_beta[i]
     });
     let ob = lanes(|i| fmax(p.ob_c0[i] - p.ob_c1[i] * cos_g3[i], 0.0));
     let ob = lanes(|i| ob[i].sqrt());
-    Solved4 {
-        hip: lanes(|i| -psi[i]),
-        knee: lanes(|i| p.sign[i] * (gamma_a[i] - PI)),
-        q1: lanes(|i| p.sign[i] * psi[i]),
-        q2: lanes(|i| p.sign[i] * (ob[i] - p.lr0[i]) * p.inv_rp[i]),
-        ok,
-    }
+    lanes(|i| p.sign[i] * (ob[i] - p.lr0[i]) * p.inv_rp[i])
+}
+
+/// Motor 1 of [`solve4`] (rad) from the thigh swing angle.
+#[inline(always)]
+fn motor1_4(p: &IkParams4, psi: F4) -> F4 {
+    lanes(|i| p.sign[i] * psi[i])
 }
 
 /// The closed-form IK without branches or calls (see [`LegGeometry::inverse`]); `ok` is false for

@@ -22,12 +22,19 @@
 use crate::cluster::TimeCluster;
 use crate::error::{KinematicsError, SpecError};
 use crate::kinematics::{
-    IkParams4, JointAngles, LegGeometry, MotorSignals, PlanePoint, clip_motors, solve4,
+    IkParams4, IkParamsN, JointAngles, LegGeometry, MotorSignals, PlanePoint, clip_motors, solve4,
 };
 use crate::leg::{Leg, NUM_JOINTS};
 use crate::model::Mechanism;
 use crate::spec::{CurveSpec, CurveTiming, EnvSpec, RobotSpec, TiltPivot};
 use std::f64::consts::PI;
+
+mod kernel;
+
+pub use kernel::{KernelUnavailable, SimdKernel};
+
+/// Gait steps per call of [`ActionMapper::map_steps`].
+pub const STEP_BATCH: usize = 4;
 
 /// One predefined closed foot curve (the boundary `B(theta)` of eq. 2) with its tilt.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -167,7 +174,10 @@ pub struct Mapped {
 /// Maps a 4-D action and the gait step to the 8 joint targets of the rigid twin.
 ///
 /// Allocation-free per call: the phase, curve direction and boundary radius of every physics step
-/// of the cycle are tabulated at construction, so a call costs four closed-form IK solutions.
+/// of the cycle are tabulated at construction, so a call costs four closed-form IK solutions. The
+/// kernel runs the four legs (and, in [`map_steps`](Self::map_steps), several steps) in SIMD
+/// lanes, with AVX where the CPU has it ([`SimdKernel`]); every kernel gives the bits of
+/// [`map_reference`](Self::map_reference).
 #[derive(Debug, Clone)]
 pub struct ActionMapper {
     legs: [LegMapper; 4],
@@ -176,6 +186,10 @@ pub struct ActionMapper {
     /// Motion centres `(x, z)` of the four legs (m).
     centres: [PlanePoint; 4],
     ik: IkParams4,
+    /// [`ik`](Self::ik) in the four lanes of the single-step kernel.
+    ik_step: IkParamsN<[f64; 4]>,
+    /// [`ik`](Self::ik) tiled over the lanes of a batch of [`STEP_BATCH`] steps.
+    ik_batch: IkParamsN<[f64; 4 * STEP_BATCH]>,
     cluster: TimeCluster,
     command_range: (f64, f64),
     radius_scale: f64,
@@ -185,6 +199,8 @@ pub struct ActionMapper {
     /// hind (m1 turns the thigh about `+y`, `q1` is the front thigh's forward swing and the hind
     /// thigh's backward one).
     m1_per_q1: [f64; 4],
+    /// Which compilation of the per-step kernel runs (same bits, different speed).
+    kernel: SimdKernel,
 }
 
 impl ActionMapper {
@@ -263,6 +279,8 @@ impl ActionMapper {
             legs,
             rows,
             centres,
+            ik_step: IkParamsN::tile(&ik),
+            ik_batch: IkParamsN::tile(&ik),
             ik,
             cluster,
             command_range: (lo, hi),
@@ -276,6 +294,7 @@ impl ActionMapper {
                 crate::leg::LegKind::Front => -1.0,
                 crate::leg::LegKind::Hind => 1.0,
             }),
+            kernel: SimdKernel::detect(),
         })
     }
 
@@ -335,8 +354,45 @@ impl ActionMapper {
     ///
     /// # Errors
     /// As [`map`](Self::map); `out` is then partly written.
-    #[inline(always)]
-    pub(crate) fn map_into(
+    #[inline]
+    pub fn map_into(&self, k: u64, a: [f64; 4], out: &mut Mapped) -> Result<(), KinematicsError> {
+        self.run_kernel::<1, [f64; 4]>(&self.ik_step, k, a, std::array::from_mut(out))
+    }
+
+    /// [`map`](Self::map) for the [`STEP_BATCH`] consecutive gait steps `k0, k0 + 1, ...` with the
+    /// same action (an RL step holds its action for `n_step` physics steps): `out[b]` is
+    /// `map(k0 + b, a)` bit for bit, at a fraction of the cost, because the steps' long
+    /// dependency chains run interleaved in the SIMD lanes.
+    ///
+    /// # Errors
+    /// As [`map`](Self::map), for the first step with an unreachable target; the steps before it
+    /// are written.
+    #[inline]
+    pub fn map_steps(
+        &self,
+        k0: u64,
+        a: [f64; 4],
+        out: &mut [Mapped; STEP_BATCH],
+    ) -> Result<(), KinematicsError> {
+        self.run_kernel::<STEP_BATCH, [f64; 4 * STEP_BATCH]>(&self.ik_batch, k0, a, out)
+    }
+
+    /// [`map`](Self::map) by the reference kernel: the plain lane loop of the baseline
+    /// instruction set, one leg after the other for clipping and the servo targets. Gives the
+    /// same bits as [`map`](Self::map) (tested); kept as the bench's baseline and the tests'
+    /// reference.
+    ///
+    /// # Errors
+    /// As [`map`](Self::map).
+    pub fn map_reference(&self, k: u64, a: [f64; 4]) -> Result<Mapped, KinematicsError> {
+        let mut out = Mapped::default();
+        self.map_into_reference(k, a, &mut out)?;
+        Ok(out)
+    }
+
+    /// The reference kernel of [`map_reference`](Self::map_reference).
+    #[inline(never)]
+    fn map_into_reference(
         &self,
         k: u64,
         a: [f64; 4],
