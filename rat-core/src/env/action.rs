@@ -228,6 +228,10 @@ impl ActionAdapter for JointAdapter {
 
 /// The adapter of an env: one of the two, dispatched statically on the hot path.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "one adapter per env, held inline: the hierarchical one's step buffer must not allocate"
+)]
 pub(crate) enum Adapter {
     Hierarchical(HierarchicalAdapter),
     Joint(JointAdapter),

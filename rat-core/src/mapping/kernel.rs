@@ -363,7 +363,7 @@ mod tests {
             match want.iter().position(|w| w.is_err()) {
                 None => prop_assert!(got.is_ok()),
                 Some(first) => {
-                    prop_assert_eq!(got, want[first].clone().map(|_| ()).map_err(|e| e.to_string()));
+                    prop_assert_eq!(got, want[first].map(|_| ()).map_err(|e| e.to_string()));
                     for b in 0..first {
                         prop_assert_eq!(bits(&o[b]), bits(want[b].as_ref().unwrap()));
                     }
