@@ -4,8 +4,8 @@
 
 use crate::BenchError;
 use crate::cli::{
-    EngineArgs, attribute, bench_step, conformance, curves, evaluate, gait, open_loop, replay, report,
-    rollout, train, transfer,
+    EngineArgs, attribute, bench_step, conformance, curves, evaluate, gait, open_loop, replay,
+    report, rollout, train, transfer,
 };
 use crate::engines::MujocoPlacement;
 use crate::error::ExitStatus;

@@ -259,11 +259,12 @@ fn attribute_json(
                 names
                     .iter()
                     .map(|n| {
-                        n.parse::<Factor>().map_err(|expected| BindingError::Argument {
-                            field: "factors",
-                            value: n.clone(),
-                            expected,
-                        })
+                        n.parse::<Factor>()
+                            .map_err(|expected| BindingError::Argument {
+                                field: "factors",
+                                value: n.clone(),
+                                expected,
+                            })
                     })
                     .collect::<Result<Vec<_>>>()
             })
