@@ -245,7 +245,7 @@ fn attribute_json(
 ) -> PyResult<String> {
     use rat_eval::attribute::{self, AttributionConfig, Factor, Side};
     Ok(py.detach(|| -> Result<String> {
-        let mut list = expand_policies(&[policy.clone()])?;
+        let mut list = expand_policies(std::slice::from_ref(&policy))?;
         if list.len() != 1 {
             return Err(BindingError::Argument {
                 field: "policy",
