@@ -470,9 +470,6 @@ macro_rules! contact_tests {
     };
 }
 
-/// Generates one `#[test]` per conformance check for the engine `$engine` (an expression of a type
-/// implementing [`Engine`]) on the rigid twin; `conformance_tests!(engine, faithful)` generates
-/// them on the faithful twin (in a module `faithful`).
 /// The spec's contact model on one engine (`[contact.model]`): its own preset is bit-identical
 /// to no model (today's behaviour) on flat and planks, and the other presets and explicit
 /// parameters compile, run finite and change the contact. Defines `scene(model, terrain)` (a
@@ -568,6 +565,9 @@ macro_rules! contact_model_tests {
     };
 }
 
+/// Generates one `#[test]` per conformance check for the engine `$engine` (an expression of a type
+/// implementing [`Engine`]) on the rigid twin; `conformance_tests!(engine, faithful)` generates
+/// them on the faithful twin (in a module `faithful`).
 #[macro_export]
 macro_rules! conformance_tests {
     ($engine:expr, faithful) => {
