@@ -164,7 +164,7 @@ impl DomainRandomization {
         self.validate()?;
         for end in ["low", "high"] {
             let pick = |r: Range| if end == "low" { r.low } else { r.high };
-            let scene = self.perturbed(
+            let scene = Self::perturbed(
                 base,
                 pick(self.mass_scale),
                 pick(self.friction_scale),
@@ -202,9 +202,8 @@ impl DomainRandomization {
     /// `base` with the factors applied, as a sample with these values would have them: every
     /// mass (and the faithful links' inertias) times `mass`, every sliding friction coefficient of
     /// robot and terrain times `friction`, the servos' position gains times `kp` and their torque
-    /// limit times `torque`. The result is not validated (see [`sample`](Self::sample)); the
-    /// ranges of `self` play no part.
-    pub fn perturbed(&self, base: &Scene, mass: f64, friction: f64, kp: f64, torque: f64) -> Scene {
+    /// limit times `torque`. The result is not validated (see [`sample`](Self::sample)).
+    pub fn perturbed(base: &Scene, mass: f64, friction: f64, kp: f64, torque: f64) -> Scene {
         let mut scene = base.clone();
         let r = &mut scene.robot;
         for p in &mut r.trunk.parts {
@@ -262,7 +261,7 @@ impl DomainRandomization {
         let friction = self.friction_scale.sample(&mut rng);
         let kp = self.kp_scale.sample(&mut rng);
         let torque = self.torque_limit_scale.sample(&mut rng);
-        let scene = self.perturbed(base, mass, friction, kp, torque);
+        let scene = Self::perturbed(base, mass, friction, kp, torque);
         scene.robot.validate()?;
         scene.terrain.validate()?;
         let mut out = imu;

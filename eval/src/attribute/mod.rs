@@ -255,6 +255,7 @@ pub fn evaluate_side(
     Ok(rows.remove(0).per_episode)
 }
 
+/// The figures of `eps`, episodes of `side` with the factors `moved` at the target's value.
 fn evaluated(side: &Side, moved: Vec<Factor>, eps: &[EvalEpisode]) -> Evaluated {
     let n = eps.len() as f64;
     let distances_m: Vec<f64> = eps.iter().map(|e| e.distance_m).collect();

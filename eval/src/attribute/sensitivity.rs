@@ -2,7 +2,7 @@
 //! pass rate with one physical parameter scaled, and its retention (distance over the source
 //! configuration's distance).
 
-use super::{AttributionConfig, Side, evaluate_side};
+use super::{AttributionConfig, Side, evaluate_side, evaluated};
 use crate::error::EvalError;
 use rat_core::engine::Registry;
 use rat_core::randomization::DomainRandomization;
@@ -47,12 +47,11 @@ impl Knob {
             robot: side.robot.clone(),
             terrain: terrain.clone(),
         };
-        let one = DomainRandomization::default();
         let scene = match self {
-            Knob::Mass => one.perturbed(&base, scale, 1.0, 1.0, 1.0),
-            Knob::Friction => one.perturbed(&base, 1.0, scale, 1.0, 1.0),
-            Knob::ServoKp => one.perturbed(&base, 1.0, 1.0, scale, 1.0),
-            Knob::TorqueLimit => one.perturbed(&base, 1.0, 1.0, 1.0, scale),
+            Knob::Mass => DomainRandomization::perturbed(&base, scale, 1.0, 1.0, 1.0),
+            Knob::Friction => DomainRandomization::perturbed(&base, 1.0, scale, 1.0, 1.0),
+            Knob::ServoKp => DomainRandomization::perturbed(&base, 1.0, 1.0, scale, 1.0),
+            Knob::TorqueLimit => DomainRandomization::perturbed(&base, 1.0, 1.0, 1.0, scale),
             Knob::Timestep => {
                 let mut s = base;
                 s.robot.simulation.timestep_s *= scale;
@@ -134,15 +133,14 @@ pub fn sweep(
                 terrain,
                 ..cfg.clone()
             };
-            let eps = evaluate_side(registry, &scaled, &side)?;
-            let n = eps.len() as f64;
-            let mean_distance_m = eps.iter().map(|e| e.distance_m).sum::<f64>() / n;
+            let e = evaluated(&side, vec![], &evaluate_side(registry, &scaled, &side)?);
             let p = SweepPoint {
                 knob,
                 scale,
-                mean_distance_m,
-                pass_rate: eps.iter().filter(|e| e.passed).count() as f64 / n,
-                retention: (source_distance_m != 0.0).then(|| mean_distance_m / source_distance_m),
+                mean_distance_m: e.mean_distance_m,
+                pass_rate: e.pass_rate,
+                retention: (source_distance_m != 0.0)
+                    .then(|| e.mean_distance_m / source_distance_m),
             };
             progress(&p);
             out.push(p);
