@@ -13,17 +13,7 @@ pub fn markdown(r: &ConformanceReport) -> String {
         "# Physics conformance\n\nCanonical scenes built from the same specs on every engine and compared with their analytic answers; the rat twin's servo and standing behaviour.\n\n## Scenes against analytic answers\n\n| engine | scene | quantity | analytic | measured | relative error |\n|---|---|---|---:|---:|---:|\n",
     );
     for e in &r.engines {
-        for c in &e.comparisons {
-            s.push_str(&format!(
-                "| {} | {} | {} | {:.5} | {:.5} | {:+.2} % |\n",
-                e.backend,
-                c.scene,
-                c.quantity,
-                c.analytic,
-                c.measured,
-                100.0 * c.relative_error
-            ));
-        }
+        comparison_rows(&mut s, e.backend, &e.comparisons);
     }
     contact_section(&mut s, r);
     s.push_str("\n## Energy drift of a frictionless pendulum (10 s, 1 rad release) against timestep\n\n| engine | timestep (s) | max drift (|dE| / m g L) | period error | steps/s (CPU) |\n|---|---:|---:|---:|---:|\n");
@@ -59,6 +49,25 @@ pub fn markdown(r: &ConformanceReport) -> String {
     s
 }
 
+/// One table row per comparison of `backend` with its analytic answer.
+fn comparison_rows(
+    s: &mut String,
+    backend: rat_core::engine::EngineId,
+    comparisons: &[rat_core::canonical::SceneComparison],
+) {
+    for c in comparisons {
+        s.push_str(&format!(
+            "| {} | {} | {} | {:.5} | {:.5} | {:+.2} % |\n",
+            backend,
+            c.scene,
+            c.quantity,
+            c.analytic,
+            c.measured,
+            100.0 * c.relative_error
+        ));
+    }
+}
+
 /// The contact scenes: each engine against the analytic answers, then the engines' spread.
 fn contact_section(s: &mut String, r: &ConformanceReport) {
     if r.engines.iter().all(|e| e.contact.is_empty()) {
@@ -66,17 +75,7 @@ fn contact_section(s: &mut String, r: &ConformanceReport) {
     }
     s.push_str("\n## Contact scenes against analytic answers (30 Hz spring-damper, dt 2 ms, each engine's calibrated mapping)\n\n| engine | scene | quantity | analytic | measured | relative error |\n|---|---|---|---:|---:|---:|\n");
     for e in &r.engines {
-        for c in &e.contact {
-            s.push_str(&format!(
-                "| {} | {} | {} | {:.5} | {:.5} | {:+.2} % |\n",
-                e.backend,
-                c.scene,
-                c.quantity,
-                c.analytic,
-                c.measured,
-                100.0 * c.relative_error
-            ));
-        }
+        comparison_rows(s, e.backend, &e.contact);
     }
     s.push_str("\nSpread between the engines: `(max - min) / |analytic|` of the measured values (for the sticking box, whose answer is 0, `max - min` of the slip per frictionless slide).\n\n| scene | spread |\n|---|---:|\n");
     let first = r.engines.iter().find(|e| !e.contact.is_empty());
